@@ -1,0 +1,88 @@
+cmake_minimum_required(VERSION 3.16)
+project(backstep VERSION 0.1.0
+        DESCRIPTION "Adaptive backstepping with tuning functions, header-only C++17"
+        LANGUAGES CXX)
+
+if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
+  set(BACKSTEP_IS_TOP_LEVEL ON)
+else()
+  set(BACKSTEP_IS_TOP_LEVEL OFF)
+endif()
+
+option(BACKSTEP_BUILD_TESTS "Build the GoogleTest suite" ${BACKSTEP_IS_TOP_LEVEL})
+option(BACKSTEP_BUILD_APPS "Build the ehss_sim command-line simulator" ${BACKSTEP_IS_TOP_LEVEL})
+option(BACKSTEP_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" ${BACKSTEP_IS_TOP_LEVEL})
+option(BACKSTEP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(BACKSTEP_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# ---- backstep::backstep: the generic core and the EHSS application (header-only) ----
+add_library(backstep INTERFACE)
+add_library(backstep::backstep ALIAS backstep)
+target_include_directories(backstep INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(backstep INTERFACE cxx_std_17)
+target_link_libraries(backstep INTERFACE Eigen3::Eigen)
+
+# ---- backstep::sim: closed-loop simulation on SUNDIALS CVODE (header-only, optional) ----
+find_package(SUNDIALS CONFIG QUIET)
+if(SUNDIALS_FOUND)
+  add_library(backstep_sim INTERFACE)
+  add_library(backstep::sim ALIAS backstep_sim)
+  set_target_properties(backstep_sim PROPERTIES EXPORT_NAME sim)
+  target_link_libraries(backstep_sim INTERFACE
+    backstep SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense)
+  message(STATUS "backstep: SUNDIALS ${SUNDIALS_VERSION} found, backstep::sim enabled")
+else()
+  message(STATUS "backstep: SUNDIALS not found, backstep::sim and ehss_sim disabled")
+endif()
+
+# ---- installation and package config ----
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(backstep_installed_targets backstep)
+if(TARGET backstep_sim)
+  list(APPEND backstep_installed_targets backstep_sim)
+endif()
+install(TARGETS ${backstep_installed_targets} EXPORT backstepTargets)
+install(EXPORT backstepTargets NAMESPACE backstep::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+set(BACKSTEP_WITH_SIM ${SUNDIALS_FOUND})
+configure_package_config_file(cmake/backstepConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+
+# ---- project-internal builds ----
+if(BACKSTEP_IS_TOP_LEVEL)
+  set(CMAKE_CXX_EXTENSIONS OFF)
+  add_library(backstep_warnings INTERFACE)
+  target_compile_options(backstep_warnings INTERFACE -Wall -Wextra -Wpedantic)
+  if(BACKSTEP_SANITIZE)
+    target_compile_options(backstep_warnings INTERFACE
+      -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_link_options(backstep_warnings INTERFACE -fsanitize=address,undefined)
+  endif()
+endif()
+
+if(BACKSTEP_BUILD_APPS AND TARGET backstep_sim)
+  add_subdirectory(apps)
+endif()
+if(BACKSTEP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(BACKSTEP_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

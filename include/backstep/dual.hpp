@@ -1,0 +1,337 @@
+// Forward-mode dual numbers of fixed size that nest: Dual<Dual<double, 3>, 5> carries second
+// derivatives. No heap allocation: the derivative part is a std::array.
+//
+// A Dual<T, N> represents v + Σ_k d_k ε_k with ε_j ε_k = 0. Functions are overloaded in
+// namespace backstep so that user code written as
+//     using std::sqrt;  return sqrt(x);
+// finds them by argument-dependent lookup for any nesting depth.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <ostream>
+#include <type_traits>
+
+namespace backstep {
+
+template <class T, int N>
+struct Dual;
+
+/// is_dual<T>::value is true for any Dual<T, N>.
+template <class T>
+struct is_dual : std::false_type {};
+template <class T, int N>
+struct is_dual<Dual<T, N>> : std::true_type {};
+
+namespace detail {
+// A "passive" operand of Dual<T, N>: an arithmetic type or any scalar type nested inside T.
+// Mixing with these never creates derivative terms, and keeps overloads unambiguous.
+template <class U, class D>
+struct is_passive_of : std::is_arithmetic<U> {};
+template <class U, class T, int N>
+struct is_passive_of<U, Dual<T, N>>
+    : std::bool_constant<std::is_same_v<U, T> || is_passive_of<U, T>::value> {};
+template <class U, class D>
+inline constexpr bool is_passive_of_v = is_passive_of<std::decay_t<U>, D>::value;
+}  // namespace detail
+
+template <class T, int N>
+struct Dual {
+  static_assert(N >= 0, "Dual: the number of derivative directions must be >= 0");
+  using Scalar = T;
+  static constexpr int kDirections = N;
+
+  T v{};                  ///< value
+  std::array<T, N> d{};   ///< derivatives along the N seeded directions
+
+  constexpr Dual() = default;
+  /// A constant (all derivatives zero). Implicit so that literals mix with duals.
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  constexpr Dual(const U& value) : v(static_cast<T>(value)) {}  // NOLINT(runtime/explicit)
+
+  /// The independent variable number `direction` (0-based) with the given value.
+  static constexpr Dual variable(const T& value, int direction) {
+    Dual x(value);
+    x.d[static_cast<std::size_t>(direction)] = T(1);
+    return x;
+  }
+
+  constexpr Dual& operator+=(const Dual& b) {
+    v += b.v;
+    for (int k = 0; k < N; ++k) d[k] += b.d[k];
+    return *this;
+  }
+  constexpr Dual& operator-=(const Dual& b) {
+    v -= b.v;
+    for (int k = 0; k < N; ++k) d[k] -= b.d[k];
+    return *this;
+  }
+  constexpr Dual& operator*=(const Dual& b) {
+    for (int k = 0; k < N; ++k) d[k] = d[k] * b.v + v * b.d[k];
+    v *= b.v;
+    return *this;
+  }
+  constexpr Dual& operator/=(const Dual& b) {
+    const T inv = T(1) / b.v;
+    v *= inv;  // v is now a / b
+    for (int k = 0; k < N; ++k) d[k] = (d[k] - v * b.d[k]) * inv;
+    return *this;
+  }
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  constexpr Dual& operator+=(const U& b) {
+    v += b;
+    return *this;
+  }
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  constexpr Dual& operator-=(const U& b) {
+    v -= b;
+    return *this;
+  }
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  constexpr Dual& operator*=(const U& b) {
+    v *= b;
+    for (int k = 0; k < N; ++k) d[k] *= b;
+    return *this;
+  }
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  constexpr Dual& operator/=(const U& b) {
+    const T inv = T(1) / T(b);
+    return *this *= inv;
+  }
+};
+
+// ---- value access ---------------------------------------------------------------------------
+
+/// The innermost (double) value of a possibly nested dual; identity for plain numbers.
+template <class T>
+constexpr double value_of(const T& x) {
+  if constexpr (is_dual<T>::value) {
+    return value_of(x.v);
+  } else {
+    return static_cast<double>(x);
+  }
+}
+
+// ---- arithmetic -----------------------------------------------------------------------------
+
+template <class T, int N>
+constexpr Dual<T, N> operator+(const Dual<T, N>& a) { return a; }
+template <class T, int N>
+constexpr Dual<T, N> operator-(const Dual<T, N>& a) {
+  Dual<T, N> r;
+  r.v = -a.v;
+  for (int k = 0; k < N; ++k) r.d[k] = -a.d[k];
+  return r;
+}
+
+template <class T, int N>
+constexpr Dual<T, N> operator+(Dual<T, N> a, const Dual<T, N>& b) { return a += b; }
+template <class T, int N>
+constexpr Dual<T, N> operator-(Dual<T, N> a, const Dual<T, N>& b) { return a -= b; }
+template <class T, int N>
+constexpr Dual<T, N> operator*(Dual<T, N> a, const Dual<T, N>& b) { return a *= b; }
+template <class T, int N>
+constexpr Dual<T, N> operator/(Dual<T, N> a, const Dual<T, N>& b) { return a /= b; }
+
+#define BACKSTEP_DUAL_PASSIVE_OPS(OP)                                                     \
+  template <class T, int N, class U,                                                      \
+            std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>            \
+  constexpr Dual<T, N> operator OP(Dual<T, N> a, const U& b) {                            \
+    return a OP## = b;                                                                    \
+  }
+BACKSTEP_DUAL_PASSIVE_OPS(+)
+BACKSTEP_DUAL_PASSIVE_OPS(-)
+BACKSTEP_DUAL_PASSIVE_OPS(*)
+BACKSTEP_DUAL_PASSIVE_OPS(/)
+#undef BACKSTEP_DUAL_PASSIVE_OPS
+
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+constexpr Dual<T, N> operator+(const U& a, Dual<T, N> b) { return b += a; }
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+constexpr Dual<T, N> operator-(const U& a, const Dual<T, N>& b) { return -b + a; }
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+constexpr Dual<T, N> operator*(const U& a, Dual<T, N> b) { return b *= a; }
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+constexpr Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
+  Dual<T, N> r;
+  r.v = T(a) / b.v;
+  const T scale = -r.v / b.v;  // d(a/b) = -a/b² db
+  for (int k = 0; k < N; ++k) r.d[k] = scale * b.d[k];
+  return r;
+}
+
+// Comparisons act on values: piecewise definitions (if x < 0 ...) pick the branch of the point.
+#define BACKSTEP_DUAL_COMPARE(OP)                                                          \
+  template <class T, int N>                                                                \
+  constexpr bool operator OP(const Dual<T, N>& a, const Dual<T, N>& b) { return a.v OP b.v; } \
+  template <class T, int N, class U,                                                       \
+            std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>             \
+  constexpr bool operator OP(const Dual<T, N>& a, const U& b) { return a.v OP b; }         \
+  template <class T, int N, class U,                                                       \
+            std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>             \
+  constexpr bool operator OP(const U& a, const Dual<T, N>& b) { return a OP b.v; }
+BACKSTEP_DUAL_COMPARE(<)
+BACKSTEP_DUAL_COMPARE(<=)
+BACKSTEP_DUAL_COMPARE(>)
+BACKSTEP_DUAL_COMPARE(>=)
+BACKSTEP_DUAL_COMPARE(==)
+BACKSTEP_DUAL_COMPARE(!=)
+#undef BACKSTEP_DUAL_COMPARE
+
+template <class T, int N>
+std::ostream& operator<<(std::ostream& os, const Dual<T, N>& a) {
+  os << '(' << a.v << ';';
+  for (int k = 0; k < N; ++k) os << ' ' << a.d[k];
+  return os << ')';
+}
+
+// ---- elementary functions -------------------------------------------------------------------
+// Each applies the chain rule f(a) = f(a.v) + f'(a.v) Σ a.d_k ε_k, evaluating f and f' at the
+// next-inner scalar type, which recurses through any nesting depth.
+
+namespace detail {
+template <class T, int N>
+constexpr Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
+  Dual<T, N> r;
+  r.v = f;
+  for (int k = 0; k < N; ++k) r.d[k] = df * a.d[k];
+  return r;
+}
+}  // namespace detail
+
+template <class T, int N>
+Dual<T, N> sqrt(const Dual<T, N>& a) {
+  using std::sqrt;
+  const T s = sqrt(a.v);
+  return detail::chain(a, s, T(0.5) / s);
+}
+template <class T, int N>
+Dual<T, N> cbrt(const Dual<T, N>& a) {
+  using std::cbrt;
+  const T c = cbrt(a.v);
+  return detail::chain(a, c, T(1) / (T(3) * c * c));
+}
+template <class T, int N>
+Dual<T, N> exp(const Dual<T, N>& a) {
+  using std::exp;
+  const T e = exp(a.v);
+  return detail::chain(a, e, e);
+}
+template <class T, int N>
+Dual<T, N> expm1(const Dual<T, N>& a) {
+  using std::exp;
+  using std::expm1;
+  return detail::chain(a, expm1(a.v), exp(a.v));
+}
+template <class T, int N>
+Dual<T, N> log(const Dual<T, N>& a) {
+  using std::log;
+  return detail::chain(a, log(a.v), T(1) / a.v);
+}
+template <class T, int N>
+Dual<T, N> log1p(const Dual<T, N>& a) {
+  using std::log1p;
+  return detail::chain(a, log1p(a.v), T(1) / (T(1) + a.v));
+}
+template <class T, int N>
+Dual<T, N> sin(const Dual<T, N>& a) {
+  using std::cos;
+  using std::sin;
+  return detail::chain(a, sin(a.v), cos(a.v));
+}
+template <class T, int N>
+Dual<T, N> cos(const Dual<T, N>& a) {
+  using std::cos;
+  using std::sin;
+  return detail::chain(a, cos(a.v), -sin(a.v));
+}
+template <class T, int N>
+Dual<T, N> tan(const Dual<T, N>& a) {
+  using std::tan;
+  const T t = tan(a.v);
+  return detail::chain(a, t, T(1) + t * t);
+}
+template <class T, int N>
+Dual<T, N> atan(const Dual<T, N>& a) {
+  using std::atan;
+  return detail::chain(a, atan(a.v), T(1) / (T(1) + a.v * a.v));
+}
+template <class T, int N>
+Dual<T, N> sinh(const Dual<T, N>& a) {
+  using std::cosh;
+  using std::sinh;
+  return detail::chain(a, sinh(a.v), cosh(a.v));
+}
+template <class T, int N>
+Dual<T, N> cosh(const Dual<T, N>& a) {
+  using std::cosh;
+  using std::sinh;
+  return detail::chain(a, cosh(a.v), sinh(a.v));
+}
+template <class T, int N>
+Dual<T, N> tanh(const Dual<T, N>& a) {
+  using std::tanh;
+  const T t = tanh(a.v);
+  return detail::chain(a, t, T(1) - t * t);
+}
+/// |a|; at a = 0 the derivative of the positive branch is taken.
+template <class T, int N>
+Dual<T, N> abs(const Dual<T, N>& a) {
+  return a.v < T(0) ? -a : a;
+}
+template <class T, int N>
+Dual<T, N> fabs(const Dual<T, N>& a) {
+  return abs(a);
+}
+/// a^k for a constant (arithmetic) exponent k.
+template <class T, int N, class U, std::enable_if_t<std::is_arithmetic_v<U>, int> = 0>
+Dual<T, N> pow(const Dual<T, N>& a, const U& k) {
+  using std::pow;
+  const double kd = static_cast<double>(k);
+  return detail::chain(a, T(pow(a.v, kd)), T(kd * pow(a.v, kd - 1.0)));
+}
+/// a^b = exp(b log a), defined for a > 0.
+template <class T, int N>
+Dual<T, N> pow(const Dual<T, N>& a, const Dual<T, N>& b) {
+  return exp(b * log(a));
+}
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+Dual<T, N> pow(const U& a, const Dual<T, N>& b) {
+  using std::log;
+  return exp(b * log(T(a)));
+}
+template <class T, int N>
+Dual<T, N> atan2(const Dual<T, N>& y, const Dual<T, N>& x) {
+  using std::atan2;
+  Dual<T, N> r;
+  r.v = atan2(y.v, x.v);
+  const T inv = T(1) / (x.v * x.v + y.v * y.v);
+  for (int k = 0; k < N; ++k) r.d[k] = (x.v * y.d[k] - y.v * x.d[k]) * inv;
+  return r;
+}
+template <class T, int N>
+Dual<T, N> hypot(const Dual<T, N>& x, const Dual<T, N>& y) {
+  return sqrt(x * x + y * y);
+}
+template <class T, int N>
+bool isfinite(const Dual<T, N>& a) {
+  using std::isfinite;
+  if (!isfinite(a.v)) return false;
+  for (int k = 0; k < N; ++k)
+    if (!isfinite(a.d[k])) return false;
+  return true;
+}
+
+/// The square of x (cheaper and clearer than pow(x, 2)).
+template <class S>
+constexpr S square(const S& x) {
+  return x * x;
+}
+
+}  // namespace backstep

@@ -1,0 +1,606 @@
+// backstep/sim/cvode_integrator.hpp
+//
+// CvodeIntegrator<N, Rhs, Jacobian>: a thin RAII wrapper of SUNDIALS CVODE for
+// the fixed-size initial value problem
+//
+//     y'(t) = f(t, y),   y(t0) = y0,   y in R^N  (N fixed at compile time),
+//
+// integrated forward in time by variable-order (1..max_order), variable-step
+// BDF with Newton iteration and a dense direct linear solver.
+//
+// Contract
+//  * advance_to(t_out, y) integrates until y(t_out) is available and returns it
+//    by CVODE's own interpolation (CVode(..., CV_NORMAL)). CVODE may step past
+//    t_out internally; set CvodeOptions::stop_time to forbid stepping past a
+//    time (e.g. a discontinuity). Output times must strictly increase.
+//  * Callbacks (stored by value, called through CVODE's user_data; inlined):
+//        bool rhs(double t, const V& y, W& ydot);                 // ydot = f(t, y)
+//        bool jacobian(double t, const V& y, const V& ydot, M& J); // J = df/dy
+//    Return false for a recoverable failure (e.g. y outside the model's
+//    domain): CVODE retries with a smaller step. A non-finite ydot or J is
+//    treated the same way, so NaNs never propagate silently. An exception
+//    thrown by a callback stops CVODE and is rethrown, unchanged, by
+//    advance_to. Callbacks must write every entry of ydot / J.
+//  * Callback argument types: either the concrete Vector / Matrix types (then
+//    y, ydot and J travel through stack temporaries: O(N) / O(N^2) copies), or
+//    generic (`const auto&`, `auto&`, Eigen::Ref) in which case they receive
+//    Eigen::Map views of CVODE's own storage (no copy). Neither allocates.
+//  * Jacobian: the callback if one is given and use_exact_jacobian is set,
+//    otherwise CVODE's difference quotients.
+//  * Errors: bad options or arguments throw std::invalid_argument naming the
+//    culprit; every SUNDIALS failure throws CvodeError (time(), flag()), with
+//    CVODE's own message included.
+//  * Ownership: each integrator owns its SUNContext and all SUNDIALS objects.
+//    Movable, not copyable; a moved-from integrator may only be destroyed or
+//    assigned to. Distinct integrators may run on distinct threads.
+//  * Works with SUNDIALS 6.x and 7.x; sunrealtype must be double.
+
+#pragma once
+
+#include <cmath>
+#include <cstdlib>
+#include <exception>
+#include <limits>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <utility>
+
+#include <Eigen/Core>
+
+#include <sundials/sundials_config.h>
+#include <sundials/sundials_types.h>
+
+#include <cvode/cvode.h>
+#include <cvode/cvode_ls.h>
+#include <nvector/nvector_serial.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#if SUNDIALS_VERSION_MAJOR < 6
+#error "backstep::sim::CvodeIntegrator requires SUNDIALS 6.0 or newer (SUNContext API)"
+#endif
+
+static_assert(std::is_same_v<sunrealtype, double>,
+              "CvodeIntegrator maps CVODE data onto Eigen double vectors: "
+              "SUNDIALS must be built with double precision");
+
+namespace backstep::sim {
+
+struct CvodeOptions {
+  double relative_tolerance = 1e-8;
+  double absolute_tolerance = 1e-10;     // scalar, applied to every component
+  long max_steps_per_output = 500000;    // internal steps allowed per advance_to
+  double max_step_size = 0.0;            // 0 = no limit
+  double initial_step_size = 0.0;        // 0 = CVODE's estimate
+  int max_order = 5;                     // BDF order, 1..5
+  bool use_exact_jacobian = true;        // ignored without a Jacobian callback
+  // CVODE never steps past stop_time (+inf = no stop time); advance_to beyond
+  // it is an error.
+  double stop_time = std::numeric_limits<double>::infinity();
+};
+
+struct CvodeStatistics {
+  long steps = 0;
+  long rhs_evaluations = 0;  // every rhs call, including difference-quotient Jacobians
+  long jacobian_evaluations = 0;  // exact or difference-quotient
+  long linear_solver_setups = 0;
+  long error_test_failures = 0;
+  long nonlinear_iterations = 0;
+  long nonlinear_convergence_failures = 0;
+  double last_step_size = 0.0;
+  double current_time = 0.0;  // CVODE's internal time: may be ahead of the last output
+  int last_order = 0;
+};
+
+// A SUNDIALS call failed. time() is the time CVODE had reached (t0 for
+// failures during construction); flag() is the SUNDIALS return flag.
+class CvodeError : public std::runtime_error {
+ public:
+  CvodeError(const std::string& message, double time, int flag)
+      : std::runtime_error(message), time_(time), flag_(flag) {}
+
+  double time() const noexcept { return time_; }
+  int flag() const noexcept { return flag_; }
+
+ private:
+  double time_;
+  int flag_;
+};
+
+// Tag for "no Jacobian callback": CVODE uses difference quotients.
+struct NoJacobian {};
+
+namespace detail {
+
+// Return values of CVODE callbacks.
+inline constexpr int kCallbackSuccess = 0;
+inline constexpr int kCallbackRecoverable = 1;    // CVODE retries with a smaller step
+inline constexpr int kCallbackUnrecoverable = -1;  // CVODE stops
+
+using FlagNamer = char* (*)(long int);
+
+// CVODE returns a malloc'ed copy of the flag name that the caller must free.
+inline std::string flag_name(FlagNamer namer, int flag) {
+  const std::unique_ptr<char, decltype(&std::free)> name(namer(flag), &std::free);
+  return name ? std::string(name.get()) : std::string("unknown flag");
+}
+
+inline const char* describe_cvode_flag(int flag) {
+  switch (flag) {
+    case CV_TOO_MUCH_WORK: return "too much work";
+    case CV_TOO_MUCH_ACC: return "too much accuracy requested for double precision";
+    case CV_ERR_FAILURE: return "repeated local error test failures (singularity or discontinuity?)";
+    case CV_CONV_FAILURE: return "repeated Newton convergence failures (wrong Jacobian?)";
+    case CV_LINIT_FAIL: return "linear solver initialization failed";
+    case CV_LSETUP_FAIL: return "linear solver setup failed (Jacobian evaluation or factorization)";
+    case CV_LSOLVE_FAIL: return "linear solve failed";
+    case CV_RHSFUNC_FAIL: return "right-hand side failed unrecoverably";
+    case CV_FIRST_RHSFUNC_ERR: return "right-hand side failed at the initial point";
+    case CV_REPTD_RHSFUNC_ERR: return "repeated recoverable right-hand side failures";
+    case CV_UNREC_RHSFUNC_ERR: return "right-hand side failure from which CVODE could not recover";
+    case CV_NLS_INIT_FAIL:
+    case CV_NLS_SETUP_FAIL:
+    case CV_NLS_FAIL: return "nonlinear solver failure";
+    case CV_MEM_FAIL: return "memory allocation failed";
+    case CV_ILL_INPUT: return "illegal input";
+    case CV_TOO_CLOSE: return "output time too close to the initial time";
+    default: return "CVODE error";
+  }
+}
+
+inline std::string format_time(double t) {
+  std::ostringstream out;
+  out.precision(10);
+  out << t;
+  return out.str();
+}
+
+inline void append_cvode_message(std::ostringstream& out, const std::string& cvode_message) {
+  if (!cvode_message.empty()) out << ". CVODE says: \"" << cvode_message << '"';
+}
+
+// Owners of SUNDIALS objects. Destruction cannot report failure, so the
+// destroy functions' return codes are deliberately ignored here.
+struct ContextDeleter {
+  void operator()(SUNContext context) const noexcept { SUNContext_Free(&context); }
+};
+struct VectorDeleter {
+  void operator()(N_Vector vector) const noexcept { N_VDestroy(vector); }
+};
+struct MatrixDeleter {
+  void operator()(SUNMatrix matrix) const noexcept { SUNMatDestroy(matrix); }
+};
+struct LinearSolverDeleter {
+  void operator()(SUNLinearSolver solver) const noexcept { (void)SUNLinSolFree(solver); }
+};
+struct CvodeMemoryDeleter {
+  void operator()(void* cvode_memory) const noexcept { CVodeFree(&cvode_memory); }
+};
+
+using ContextHandle = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
+using VectorHandle = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter>;
+using MatrixHandle = std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter>;
+using LinearSolverHandle =
+    std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, LinearSolverDeleter>;
+using CvodeMemoryHandle = std::unique_ptr<void, CvodeMemoryDeleter>;
+
+inline bool is_positive_finite(double value) { return std::isfinite(value) && value > 0.0; }
+inline bool is_nonnegative_finite(double value) { return std::isfinite(value) && value >= 0.0; }
+
+[[noreturn]] inline void throw_invalid_option(const char* name, const char* requirement,
+                                              double value) {
+  std::ostringstream out;
+  out << "CvodeOptions::" << name << " must be " << requirement << " (got " << value << ')';
+  throw std::invalid_argument(out.str());
+}
+
+inline void validate(const CvodeOptions& options, double t0) {
+  if (!std::isfinite(t0)) {
+    throw std::invalid_argument("CvodeIntegrator: t0 must be finite (got " + format_time(t0) + ")");
+  }
+  if (!is_positive_finite(options.relative_tolerance)) {
+    throw_invalid_option("relative_tolerance", "positive and finite", options.relative_tolerance);
+  }
+  if (!is_positive_finite(options.absolute_tolerance)) {
+    throw_invalid_option("absolute_tolerance", "positive and finite", options.absolute_tolerance);
+  }
+  if (options.max_steps_per_output <= 0) {
+    throw_invalid_option("max_steps_per_output", "positive",
+                         static_cast<double>(options.max_steps_per_output));
+  }
+  if (!is_nonnegative_finite(options.max_step_size)) {
+    throw_invalid_option("max_step_size", "finite and >= 0 (0 = no limit)", options.max_step_size);
+  }
+  if (!is_nonnegative_finite(options.initial_step_size)) {
+    throw_invalid_option("initial_step_size", "finite and >= 0 (0 = CVODE's estimate)",
+                         options.initial_step_size);
+  }
+  if (options.max_order < 1 || options.max_order > 5) {
+    throw_invalid_option("max_order", "in 1..5 (BDF)", options.max_order);
+  }
+  if (!(options.stop_time > t0)) {  // also rejects NaN
+    throw_invalid_option("stop_time", "greater than t0 (+inf = none)", options.stop_time);
+  }
+}
+
+}  // namespace detail
+
+template <int N, class Rhs, class Jacobian = NoJacobian>
+class CvodeIntegrator {
+  static_assert(N > 0, "CvodeIntegrator needs a fixed, positive dimension N");
+
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  using Matrix = Eigen::Matrix<double, N, N>;
+  // What generic callbacks receive: views of CVODE's storage. A dense
+  // SUNMatrix is column-major, like Eigen's default.
+  using ConstVectorView = Eigen::Map<const Vector>;
+  using VectorView = Eigen::Map<Vector>;
+  using MatrixView = Eigen::Map<Matrix>;
+
+  CvodeIntegrator(Rhs rhs, Jacobian jacobian, double t0, const Vector& y0,
+                  const CvodeOptions& options = CvodeOptions{})
+      : output_time_(t0), options_(options) {
+    detail::validate(options, t0);
+    if (!y0.allFinite()) throw std::invalid_argument("CvodeIntegrator: y0 must be finite");
+    solver_ = std::make_unique<Solver>(std::move(rhs), std::move(jacobian), t0, y0, options);
+  }
+
+  // Difference-quotient Jacobian.
+  CvodeIntegrator(Rhs rhs, double t0, const Vector& y0,
+                  const CvodeOptions& options = CvodeOptions{})
+      : CvodeIntegrator(std::move(rhs), NoJacobian{}, t0, y0, options) {
+    static_assert(kHasJacobian == false,
+                  "this constructor is for CvodeIntegrator<N, Rhs, NoJacobian>; "
+                  "pass the Jacobian callback to the other constructor");
+  }
+
+  CvodeIntegrator(const CvodeIntegrator&) = delete;
+  CvodeIntegrator& operator=(const CvodeIntegrator&) = delete;
+  // Moving transfers the heap-allocated solver, whose address CVODE holds.
+  CvodeIntegrator(CvodeIntegrator&&) noexcept = default;
+  CvodeIntegrator& operator=(CvodeIntegrator&&) noexcept = default;
+  ~CvodeIntegrator() = default;
+
+  // Integrates to t_out (> output_time(), <= stop_time) and stores y(t_out) in
+  // y_out. Throws CvodeError if CVODE fails (y_out is then left unchanged), or
+  // rethrows whatever a callback threw.
+  void advance_to(double t_out, Vector& y_out) {
+    Solver& solver = checked_solver();
+    if (!(t_out > output_time_) || !std::isfinite(t_out)) {
+      throw std::invalid_argument("CvodeIntegrator::advance_to: t_out = " +
+                                  detail::format_time(t_out) +
+                                  " must be finite and greater than the last output time " +
+                                  detail::format_time(output_time_));
+    }
+    if (t_out > options_.stop_time) {
+      throw std::invalid_argument("CvodeIntegrator::advance_to: t_out = " +
+                                  detail::format_time(t_out) + " is beyond stop_time = " +
+                                  detail::format_time(options_.stop_time));
+    }
+
+    solver.forget_failures();
+    sunrealtype t_reached = output_time_;
+    const int flag = CVode(solver.cvode_memory.get(), t_out, solver.y.get(), &t_reached, CV_NORMAL);
+    if (solver.callback_exception) {
+      std::rethrow_exception(std::exchange(solver.callback_exception, nullptr));
+    }
+    if (flag < 0) throw solver.integration_error(flag, t_reached, t_out, options_);
+    // CV_SUCCESS, or CV_TSTOP_RETURN when t_out == stop_time: CVODE then
+    // reports exactly t_out. Anything else would mean returning y at the wrong time.
+    if (t_reached != t_out) {
+      throw CvodeError("CVODE returned at t = " + detail::format_time(t_reached) +
+                           " s instead of the requested t_out = " + detail::format_time(t_out) +
+                           " s",
+                       t_reached, flag);
+    }
+    output_time_ = t_out;
+    y_out = ConstVectorView(N_VGetArrayPointer(solver.y.get()));
+  }
+
+  // Time of the last successful output (t0 before the first advance_to).
+  double output_time() const noexcept { return output_time_; }
+
+  CvodeStatistics statistics() const {
+    Solver& solver = checked_solver();
+    void* cvode = solver.cvode_memory.get();
+    CvodeStatistics stats;
+    long rhs_calls_for_dq_jacobian = 0;
+    solver.check(CVodeGetNumSteps(cvode, &stats.steps), "CVodeGetNumSteps");
+    solver.check(CVodeGetNumRhsEvals(cvode, &stats.rhs_evaluations), "CVodeGetNumRhsEvals");
+    solver.check_ls(CVodeGetNumLinRhsEvals(cvode, &rhs_calls_for_dq_jacobian),
+                    "CVodeGetNumLinRhsEvals");
+    solver.check_ls(CVodeGetNumJacEvals(cvode, &stats.jacobian_evaluations), "CVodeGetNumJacEvals");
+    solver.check(CVodeGetNumLinSolvSetups(cvode, &stats.linear_solver_setups),
+                 "CVodeGetNumLinSolvSetups");
+    solver.check(CVodeGetNumErrTestFails(cvode, &stats.error_test_failures),
+                 "CVodeGetNumErrTestFails");
+    solver.check(CVodeGetNumNonlinSolvIters(cvode, &stats.nonlinear_iterations),
+                 "CVodeGetNumNonlinSolvIters");
+    solver.check(CVodeGetNumNonlinSolvConvFails(cvode, &stats.nonlinear_convergence_failures),
+                 "CVodeGetNumNonlinSolvConvFails");
+    solver.check(CVodeGetLastStep(cvode, &stats.last_step_size), "CVodeGetLastStep");
+    solver.check(CVodeGetCurrentTime(cvode, &stats.current_time), "CVodeGetCurrentTime");
+    solver.check(CVodeGetLastOrder(cvode, &stats.last_order), "CVodeGetLastOrder");
+    stats.rhs_evaluations += rhs_calls_for_dq_jacobian;
+    return stats;
+  }
+
+ private:
+  static constexpr bool kHasJacobian = !std::is_same_v<Jacobian, NoJacobian>;
+
+  static constexpr bool kRhsTakesViews =
+      std::is_invocable_r_v<bool, Rhs&, double, const ConstVectorView&, VectorView&>;
+  static_assert(kRhsTakesViews ||
+                    std::is_invocable_r_v<bool, Rhs&, double, const Vector&, Vector&>,
+                "rhs must be callable as bool(double t, const Vector& y, Vector& ydot)");
+
+  template <class J>
+  static constexpr bool kJacobianTakesViews =
+      std::is_invocable_r_v<bool, J&, double, const ConstVectorView&, const ConstVectorView&,
+                            MatrixView&>;
+  template <class J>
+  static constexpr bool kJacobianTakesValues =
+      std::is_invocable_r_v<bool, J&, double, const Vector&, const Vector&, Matrix&>;
+  static_assert(!kHasJacobian || kJacobianTakesViews<Jacobian> || kJacobianTakesValues<Jacobian>,
+                "jacobian must be callable as "
+                "bool(double t, const Vector& y, const Vector& ydot, Matrix& J)");
+
+  // Everything CVODE points into. Heap-allocated once, so its address (the
+  // CVODE user_data) survives moves of the integrator; never moved itself.
+  struct Solver {
+    Solver(Rhs&& rhs_in, Jacobian&& jacobian_in, double t0, const Vector& y0,
+           const CvodeOptions& options)
+        : rhs(std::move(rhs_in)), jacobian(std::move(jacobian_in)), initial_time(t0) {
+      SUNContext raw_context = nullptr;
+#if SUNDIALS_VERSION_MAJOR >= 7
+      // SUNDIALS 7: the communicator argument became a SUNComm.
+      check_core(SUNContext_Create(SUN_COMM_NULL, &raw_context), "SUNContext_Create");
+#else
+      // SUNDIALS 6: the communicator argument is a void* (null = no MPI).
+      check_core(SUNContext_Create(nullptr, &raw_context), "SUNContext_Create");
+#endif
+      context.reset(created(raw_context, "SUNContext_Create"));
+#if SUNDIALS_VERSION_MAJOR >= 7
+      // SUNDIALS 7 reports every error through the context's handler stack
+      // (CVodeSetErrHandlerFn was removed). Replace the default stderr logger
+      // by a handler that keeps the message for CvodeError.
+      check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
+      check_core(SUNContext_PushErrHandler(context.get(), &Solver::keep_sundials_message, this),
+                 "SUNContext_PushErrHandler");
+#endif
+
+      y.reset(created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
+      VectorView(N_VGetArrayPointer(y.get())) = y0;
+      matrix.reset(created(SUNDenseMatrix(N, N, context.get()), "SUNDenseMatrix"));
+      linear_solver.reset(
+          created(SUNLinSol_Dense(y.get(), matrix.get(), context.get()), "SUNLinSol_Dense"));
+      cvode_memory.reset(created(CVodeCreate(CV_BDF, context.get()), "CVodeCreate"));
+      void* const cvode = cvode_memory.get();
+#if SUNDIALS_VERSION_MAJOR < 7
+      // SUNDIALS 6: per-integrator error handler; replaces printing to stderr.
+      check(CVodeSetErrHandlerFn(cvode, &Solver::keep_cvode_message, this),
+            "CVodeSetErrHandlerFn");
+#endif
+      check(CVodeInit(cvode, &Solver::rhs_callback, t0, y.get()), "CVodeInit");
+      check(CVodeSetUserData(cvode, this), "CVodeSetUserData");
+      check(CVodeSStolerances(cvode, options.relative_tolerance, options.absolute_tolerance),
+            "CVodeSStolerances");
+      check_ls(CVodeSetLinearSolver(cvode, linear_solver.get(), matrix.get()),
+               "CVodeSetLinearSolver");
+      if constexpr (kHasJacobian) {
+        if (options.use_exact_jacobian) {
+          check_ls(CVodeSetJacFn(cvode, &Solver::jacobian_callback), "CVodeSetJacFn");
+        }
+      }
+      check(CVodeSetMaxNumSteps(cvode, options.max_steps_per_output), "CVodeSetMaxNumSteps");
+      check(CVodeSetMaxOrd(cvode, options.max_order), "CVodeSetMaxOrd");
+      check(CVodeSetMaxStep(cvode, options.max_step_size), "CVodeSetMaxStep");  // 0 = none
+      check(CVodeSetInitStep(cvode, options.initial_step_size), "CVodeSetInitStep");  // 0 = estimate
+      if (std::isfinite(options.stop_time)) {
+        check(CVodeSetStopTime(cvode, options.stop_time), "CVodeSetStopTime");
+      }
+    }
+
+    Solver(const Solver&) = delete;
+    Solver& operator=(const Solver&) = delete;
+
+    // --- CVODE callbacks: never throw across the C boundary. ---
+
+    static int rhs_callback(sunrealtype t, N_Vector y_in, N_Vector ydot_out,
+                            void* user_data) noexcept {
+      Solver& self = *static_cast<Solver*>(user_data);
+      const ConstVectorView y_view(N_VGetArrayPointer(y_in));
+      VectorView ydot_view(N_VGetArrayPointer(ydot_out));
+      try {
+        if (!self.call_rhs(t, y_view, ydot_view)) {
+          return self.recoverable_failure(t, "rhs returned false");
+        }
+      } catch (...) {
+        self.callback_exception = std::current_exception();
+        return detail::kCallbackUnrecoverable;
+      }
+      if (!ydot_view.allFinite()) return self.recoverable_failure(t, "rhs returned a non-finite ydot");
+      return detail::kCallbackSuccess;
+    }
+
+    static int jacobian_callback(sunrealtype t, N_Vector y_in, N_Vector ydot_in, SUNMatrix jac_out,
+                                 void* user_data, N_Vector /*tmp1*/, N_Vector /*tmp2*/,
+                                 N_Vector /*tmp3*/) noexcept {
+      Solver& self = *static_cast<Solver*>(user_data);
+      const ConstVectorView y_view(N_VGetArrayPointer(y_in));
+      const ConstVectorView ydot_view(N_VGetArrayPointer(ydot_in));
+      MatrixView jacobian_view(SUNDenseMatrix_Data(jac_out));
+      try {
+        if (!self.call_jacobian(t, y_view, ydot_view, jacobian_view)) {
+          return self.recoverable_failure(t, "jacobian returned false");
+        }
+      } catch (...) {
+        self.callback_exception = std::current_exception();
+        return detail::kCallbackUnrecoverable;
+      }
+      if (!jacobian_view.allFinite()) {
+        return self.recoverable_failure(t, "jacobian returned a non-finite entry");
+      }
+      return detail::kCallbackSuccess;
+    }
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+    static void keep_sundials_message(int /*line*/, const char* /*function*/, const char* /*file*/,
+                                      const char* message, SUNErrCode /*code*/, void* self,
+                                      SUNContext /*context*/) noexcept {
+      static_cast<Solver*>(self)->keep_message(message);
+    }
+#else
+    static void keep_cvode_message(int error_code, const char* /*module*/,
+                                   const char* /*function*/, char* message, void* self) noexcept {
+      // Warnings (e.g. "t + h = t") are not failures; they are not printed either.
+      if (error_code < 0) static_cast<Solver*>(self)->keep_message(message);
+    }
+#endif
+
+    // --- Callback dispatch: views when the callable accepts them, else values. ---
+
+    bool call_rhs(double t, const ConstVectorView& y_view, VectorView& ydot_view) {
+      if constexpr (kRhsTakesViews) {
+        return rhs(t, y_view, ydot_view);
+      } else {
+        const Vector y_value = y_view;
+        Vector ydot_value = ydot_view;
+        const bool ok = rhs(t, y_value, ydot_value);
+        ydot_view = ydot_value;
+        return ok;
+      }
+    }
+
+    bool call_jacobian(double t, const ConstVectorView& y_view, const ConstVectorView& ydot_view,
+                       MatrixView& jacobian_view) {
+      if constexpr (kJacobianTakesViews<Jacobian>) {
+        return jacobian(t, y_view, ydot_view, jacobian_view);
+      } else {
+        const Vector y_value = y_view;
+        const Vector ydot_value = ydot_view;
+        Matrix jacobian_value = jacobian_view;
+        const bool ok = jacobian(t, y_value, ydot_value, jacobian_value);
+        jacobian_view = jacobian_value;
+        return ok;
+      }
+    }
+
+    // --- Failure bookkeeping (only touched on failure paths). ---
+
+    int recoverable_failure(double t, const char* reason) noexcept {
+      last_failure_time = t;
+      last_failure_reason = reason;
+      return detail::kCallbackRecoverable;
+    }
+
+    void keep_message(const char* message) noexcept {
+      try {
+        cvode_message = message != nullptr ? message : "";
+      } catch (...) {
+        // Out of memory while reporting an error: the flag alone must do.
+      }
+    }
+
+    void forget_failures() noexcept {
+      cvode_message.clear();
+      last_failure_reason = nullptr;
+    }
+
+    CvodeError integration_error(int flag, double t_reached, double t_out,
+                                 const CvodeOptions& options) const {
+      std::ostringstream out;
+      out << "CVODE failed at t = " << detail::format_time(t_reached)
+          << " s: " << detail::describe_cvode_flag(flag) << " ("
+          << detail::flag_name(&CVodeGetReturnFlagName, flag) << ", flag " << flag << ')';
+      if (flag == CV_TOO_MUCH_WORK) {
+        out << ": more than " << options.max_steps_per_output
+            << " steps before the next output time t_out = " << detail::format_time(t_out) << " s";
+      }
+      if (last_failure_reason != nullptr) {
+        out << ". Last callback failure: " << last_failure_reason << " at t = "
+            << detail::format_time(last_failure_time) << " s";
+      }
+      detail::append_cvode_message(out, cvode_message);
+      return CvodeError(out.str(), t_reached, flag);
+    }
+
+    // --- Checks of setup and query calls. ---
+
+    void check(int flag, const char* function) const {
+      if (flag < 0) throw setup_error(&CVodeGetReturnFlagName, flag, function);
+    }
+    void check_ls(int flag, const char* function) const {  // CVLS_* flags have their own names
+      if (flag < 0) throw setup_error(&CVodeGetLinReturnFlagName, flag, function);
+    }
+    void check_core(int code, const char* function) const {  // SUNContext_* return codes
+      if (code != 0) {
+        throw CvodeError(std::string(function) + " failed (code " + std::to_string(code) + ")",
+                         initial_time, code);
+      }
+    }
+    template <class T>
+    T* created(T* object, const char* function) const {
+      if (object == nullptr) {
+        throw CvodeError(std::string(function) + " failed to create its object", initial_time,
+                         CV_MEM_FAIL);
+      }
+      return object;
+    }
+
+    CvodeError setup_error(detail::FlagNamer namer, int flag, const char* function) const {
+      std::ostringstream out;
+      out << function << " failed (" << detail::flag_name(namer, flag) << ", flag " << flag << ')';
+      detail::append_cvode_message(out, cvode_message);
+      return CvodeError(out.str(), initial_time, flag);
+    }
+
+    Rhs rhs;
+    Jacobian jacobian;
+
+    std::exception_ptr callback_exception;  // rethrown by advance_to
+    std::string cvode_message;              // CVODE's text for the last error
+    const char* last_failure_reason = nullptr;
+    double last_failure_time = 0.0;
+    double initial_time;
+
+    // Declared in creation order, hence destroyed in the reverse order CVODE needs.
+    detail::ContextHandle context;
+    detail::VectorHandle y;  // initial state, then each output of CVode
+    detail::MatrixHandle matrix;
+    detail::LinearSolverHandle linear_solver;
+    detail::CvodeMemoryHandle cvode_memory;
+  };
+
+  Solver& checked_solver() const {
+    if (!solver_) throw std::logic_error("CvodeIntegrator: used after being moved from");
+    return *solver_;
+  }
+
+  std::unique_ptr<Solver> solver_;
+  double output_time_;
+  CvodeOptions options_;
+};
+
+// Factories that name the lambda types for you:
+//   auto integrator = make_cvode_integrator<2>(rhs, jacobian, t0, y0, options);
+// (guaranteed copy elision: nothing is moved).
+template <int N, class Rhs, class Jacobian>
+CvodeIntegrator<N, std::decay_t<Rhs>, std::decay_t<Jacobian>> make_cvode_integrator(
+    Rhs&& rhs, Jacobian&& jacobian, double t0, const Eigen::Matrix<double, N, 1>& y0,
+    const CvodeOptions& options = CvodeOptions{}) {
+  return {std::forward<Rhs>(rhs), std::forward<Jacobian>(jacobian), t0, y0, options};
+}
+
+template <int N, class Rhs>
+CvodeIntegrator<N, std::decay_t<Rhs>> make_cvode_integrator(
+    Rhs&& rhs, double t0, const Eigen::Matrix<double, N, 1>& y0,
+    const CvodeOptions& options = CvodeOptions{}) {
+  return {std::forward<Rhs>(rhs), t0, y0, options};
+}
+
+}  // namespace backstep::sim

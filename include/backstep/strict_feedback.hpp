@@ -1,0 +1,164 @@
+// What a parametric strict-feedback plant description provides, and what the library derives
+// from it (sizes, parameter layout, which variables each stabilizing function depends on).
+//
+// The plant class (steps are 0-based here: code step i is step i+1 of the spec):
+//     ẋ_i = b_i β_i(x_0..x_i) x_{i+1} + φ_i(x_0..x_i)ᵀ θ,   i = 0..n-1,   x_n := u
+//
+// A plant description is a class with
+//     static constexpr int n;                              // order
+//     static constexpr int p;                              // number of unknown parameters θ
+//     static constexpr std::array<int, n> coefficient_sign; // 0: b_i known (absorbed in β_i, b_i = 1)
+//                                                           // +1/-1: b_i unknown, of that sign
+//     template <class S> S beta(int i, const std::array<S, n>& x) const;            // β_i
+//     template <class S> std::array<S, p> phi(int i, const std::array<S, n>& x) const; // φ_i
+// and optionally
+//     static constexpr std::array<int, p> theta_first_step; // smallest i with φ_i,j ≢ 0
+// β_i and φ_i may read only x_0..x_i. They are templates on the scalar S so that the controller
+// can evaluate them on (nested) dual numbers; write them with `using std::sqrt;` etc.
+// `theta_first_step` is a promise about structure (φ_i,j ≡ 0 for i < theta_first_step[j]) that
+// lets the controller skip derivatives that are identically zero; omit it to promise nothing.
+#pragma once
+
+#include <array>
+#include <type_traits>
+
+#include <Eigen/Core>
+
+namespace backstep {
+
+namespace detail {
+template <class Plant, class = void>
+struct has_theta_first_step : std::false_type {};
+template <class Plant>
+struct has_theta_first_step<Plant, std::void_t<decltype(Plant::theta_first_step)>>
+    : std::true_type {};
+}  // namespace detail
+
+/// Sizes and index maps derived from a plant description. All members are compile-time.
+///
+/// Extended parameter vector Θ = [θ; (b_k)_{k∈U'}] (size q), estimated with tuning functions;
+/// ϱ_k = 1/b_k for k ∈ U (size r), estimated by a plain Lyapunov update. U = steps with unknown
+/// b_k, U' = U without the last step.
+///
+/// The controller differentiates with respect to the variable vector
+///     v = [x (n) | Θ̂ (q) | ϱ̂ (r) | t]   of size kVariables.
+template <class Plant>
+struct StrictFeedbackStructure {
+  static constexpr int n = Plant::n;
+  static constexpr int p = Plant::p;
+  static_assert(n >= 1, "plant order n must be >= 1");
+  static_assert(p >= 0, "number of parameters p must be >= 0");
+
+  static constexpr bool is_unknown(int i) { return Plant::coefficient_sign[i] != 0; }
+
+  /// r = |U|.
+  static constexpr int r = [] {
+    int count = 0;
+    for (int i = 0; i < n; ++i) count += is_unknown(i) ? 1 : 0;
+    return count;
+  }();
+  /// q = p + |U'|.
+  static constexpr int q = p + r - (is_unknown(n - 1) ? 1 : 0);
+
+  /// Index of ϱ_i in ϱ̂ (size r), or -1 when b_i is known.
+  static constexpr int rho_index(int i) {
+    int index = 0;
+    for (int k = 0; k < i; ++k) index += is_unknown(k) ? 1 : 0;
+    return is_unknown(i) ? index : -1;
+  }
+  /// Index of b_i in Θ (size q), or -1 when b_i is known or i = n-1.
+  static constexpr int b_index(int i) {
+    return (is_unknown(i) && i < n - 1) ? p + rho_index(i) : -1;
+  }
+  /// Step at which θ_j first enters (0 when the plant promises nothing).
+  static constexpr int theta_first_step(int j) {
+    if constexpr (detail::has_theta_first_step<Plant>::value) {
+      return Plant::theta_first_step[j];
+    } else {
+      (void)j;
+      return 0;
+    }
+  }
+
+  // ---- variable vector v = [x | Θ̂ | ϱ̂ | t] ----
+  static constexpr int kVariables = n + q + r + 1;
+  static constexpr int x_offset = 0;
+  static constexpr int theta_offset = n;
+  static constexpr int rho_offset = n + q;
+  static constexpr int t_index = n + q + r;
+
+  /// Does α_k (spec numbering, α_0 = y_r, k = 0..n-1) depend on variable m of v?
+  /// α_k reads x_0..x_{k-1}, the θ_j entering steps < k, the b_i of steps i < k-1, the ϱ_i of
+  /// steps i < k, and t. Everything else has an identically zero partial derivative.
+  static constexpr bool alpha_depends_on(int k, int m) {
+    if (m == t_index) return true;
+    if (m < theta_offset) return m < k;
+    if (m < rho_offset) {
+      const int j = m - theta_offset;
+      if (j < p) return theta_first_step(j) < k;
+      for (int i = 0; i + 1 < k; ++i)
+        if (b_index(i) == j) return true;
+      return false;
+    }
+    for (int i = 0; i < k; ++i)
+      if (rho_index(i) == m - rho_offset) return true;
+    return false;
+  }
+  /// Number of variables α_k depends on: the size of the dual number that differentiates it.
+  static constexpr int alpha_variable_count(int k) {
+    int count = 0;
+    for (int m = 0; m < kVariables; ++m) count += alpha_depends_on(k, m) ? 1 : 0;
+    return count;
+  }
+  /// For α_k: slot of variable m among its active variables, or -1.
+  static constexpr int alpha_slot(int k, int m) {
+    if (!alpha_depends_on(k, m)) return -1;
+    int slot = 0;
+    for (int j = 0; j < m; ++j) slot += alpha_depends_on(k, j) ? 1 : 0;
+    return slot;
+  }
+};
+
+/// True parameters of a plant in the class: θ and the unknown coefficients b_k, k ∈ U
+/// (in the order of the steps).
+template <class Plant>
+struct StrictFeedbackParameters {
+  using Structure = StrictFeedbackStructure<Plant>;
+  Eigen::Matrix<double, Structure::p, 1> theta;
+  Eigen::Matrix<double, Structure::r, 1> b;
+
+  /// Θ = [θ; (b_k)_{k∈U'}], the vector the tuning functions estimate.
+  Eigen::Matrix<double, Structure::q, 1> extended_theta() const {
+    Eigen::Matrix<double, Structure::q, 1> Theta;
+    Theta.template head<Structure::p>() = theta;
+    for (int i = 0; i < Structure::n; ++i)
+      if (Structure::b_index(i) >= 0) Theta(Structure::b_index(i)) = b(Structure::rho_index(i));
+    return Theta;
+  }
+  /// ϱ_k = 1/b_k, k ∈ U.
+  Eigen::Matrix<double, Structure::r, 1> rho() const { return b.cwiseInverse(); }
+};
+
+/// The plant's vector field ẋ for input u, with the true parameters: the closed loop of a plant
+/// exactly in the class (tests, matched simulations).
+template <class Plant>
+Eigen::Matrix<double, Plant::n, 1> strict_feedback_vector_field(
+    const Plant& plant, const StrictFeedbackParameters<Plant>& parameters,
+    const Eigen::Matrix<double, Plant::n, 1>& x, double u) {
+  using Structure = StrictFeedbackStructure<Plant>;
+  constexpr int n = Plant::n;
+  std::array<double, n> xs{};
+  for (int i = 0; i < n; ++i) xs[i] = x(i);
+  Eigen::Matrix<double, n, 1> xdot;
+  for (int i = 0; i < n; ++i) {
+    const double next = (i + 1 < n) ? xs[i + 1] : u;
+    const double b = Structure::is_unknown(i) ? parameters.b(Structure::rho_index(i)) : 1.0;
+    const std::array<double, Plant::p> phi = plant.phi(i, xs);
+    double drift = 0.0;
+    for (int j = 0; j < Plant::p; ++j) drift += phi[j] * parameters.theta(j);
+    xdot(i) = b * plant.beta(i, xs) * next + drift;
+  }
+  return xdot;
+}
+
+}  // namespace backstep

@@ -1,0 +1,292 @@
+// Adaptive backstepping with tuning functions (Krstić, Kanellakopoulos & Kokotović 1995,
+// Table 4.1), extended to unknown virtual-control coefficients of known sign at any steps:
+// the recursion of spec/tuning-functions.md, with every partial derivative computed by
+// forward-mode dual numbers.
+//
+// Numbering: the spec's steps are 1-based (z_1..z_n, α_0 = y_r); arrays here are 0-based, so
+// z[i] is z_{i+1} and the "level" K of the recursion computes the spec's α_K.
+//
+// Cost: α_K needs ∇α_{K-1}, which is obtained by evaluating level K-1 on Dual<S, N_{K-1}>, where
+// N_{K-1} counts only the variables α_{K-1} depends on (StrictFeedbackStructure). The top level
+// nests n-1 dual types; nothing is allocated on the heap.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include "backstep/dual.hpp"
+#include "backstep/strict_feedback.hpp"
+
+namespace backstep {
+
+template <class Plant, class Reference>
+class TuningFunctionController {
+ public:
+  using Structure = StrictFeedbackStructure<Plant>;
+  static constexpr int n = Structure::n;
+  static constexpr int p = Structure::p;
+  static constexpr int q = Structure::q;
+  static constexpr int r = Structure::r;
+  static constexpr int kVariables = Structure::kVariables;
+
+  using StateVector = Eigen::Matrix<double, n, 1>;
+  using ThetaVector = Eigen::Matrix<double, q, 1>;
+  using ThetaMatrix = Eigen::Matrix<double, q, q>;
+  using RhoVector = Eigen::Matrix<double, r, 1>;
+  /// v = [x | Θ̂ | ϱ̂ | t], the arguments of the stabilizing functions.
+  template <class S>
+  using Variables = std::array<S, kVariables>;
+
+  /// Design parameters. c_i > 0. Γ symmetric positive definite and γ_k > 0; Γ = 0 and γ = 0
+  /// give non-adaptive backstepping with the estimates frozen.
+  struct Gains {
+    StateVector c;
+    ThetaMatrix Gamma;
+    RhoVector gamma;
+  };
+
+  /// One evaluation of the controller.
+  struct Output {
+    double u = 0.0;            ///< control input α_n
+    ThetaVector theta_hat_dot; ///< dΘ̂/dt = Γ τ_n
+    RhoVector rho_hat_dot;     ///< dϱ̂_k/dt = -γ_k s_k ᾱ_k z_k
+    StateVector z;             ///< error coordinates z_1..z_n
+  };
+
+  TuningFunctionController(Plant plant, Reference reference, const Gains& gains)
+      : plant_(std::move(plant)), reference_(std::move(reference)), gains_(gains) {
+    validate_gains();
+    gamma_is_diagonal_ = gains_.Gamma.isDiagonal(0.0);
+  }
+
+  const Plant& plant() const { return plant_; }
+  const Reference& reference() const { return reference_; }
+  const Gains& gains() const { return gains_; }
+
+  /// u, dΘ̂/dt, dϱ̂/dt and z at state x, estimates (Θ̂, ϱ̂) and time t.
+  void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
+                double t, Output& out) const {
+    const Variables<double> v = pack(x, theta_hat, rho_hat, t);
+    Recursion<double, n> top;
+    evaluate_level<n>(v, top);
+    out.u = top.alpha;
+    for (int i = 0; i < n; ++i) out.z(i) = top.z[i];
+    multiply_gamma(top.tau, out.theta_hat_dot);
+    for (int k = 0; k < r; ++k) out.rho_hat_dot(k) = top.rho_dot[k];
+  }
+  Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
+                  double t) const {
+    Output out;
+    evaluate(x, theta_hat, rho_hat, t, out);
+    return out;
+  }
+
+  /// The error coordinates z(v) at any scalar type: differentiate them by passing duals.
+  template <class S>
+  std::array<S, n> errors(const Variables<S>& v) const {
+    std::array<S, n> z{};
+    if constexpr (n == 1) {
+      z[0] = v[0] - reference_(v[Structure::t_index]);
+    } else {
+      Recursion<S, n - 1> below;
+      evaluate_level<n - 1>(v, below);
+      for (int i = 0; i < n - 1; ++i) z[i] = below.z[i];
+      z[n - 1] = v[n - 1] - below.alpha;
+    }
+    return z;
+  }
+
+  static Variables<double> pack(const StateVector& x, const ThetaVector& theta_hat,
+                                const RhoVector& rho_hat, double t) {
+    Variables<double> v{};
+    for (int i = 0; i < n; ++i) v[Structure::x_offset + i] = x(i);
+    for (int j = 0; j < q; ++j) v[Structure::theta_offset + j] = theta_hat(j);
+    for (int k = 0; k < r; ++k) v[Structure::rho_offset + k] = rho_hat(k);
+    v[Structure::t_index] = t;
+    return v;
+  }
+
+ private:
+  // What the recursion carries from level K to level K+1, at scalar S.
+  template <class S, int K>
+  struct Recursion {
+    std::array<S, K> z{};            // z_1..z_K
+    std::array<S, q> tau{};          // τ_K
+    std::array<S, q> z_dalpha_dtheta{};  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂
+    std::array<S, r> rho_dot{};      // dϱ̂_k/dt for unknown steps k ≤ K (others unset)
+    S alpha{};                       // α_K
+  };
+
+  // Slots of the variables α_k depends on, as a table (-1: partial identically zero).
+  static constexpr std::array<int, kVariables> alpha_slots(int k) {
+    std::array<int, kVariables> slots{};
+    for (int m = 0; m < kVariables; ++m) slots[m] = Structure::alpha_slot(k, m);
+    return slots;
+  }
+
+  // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S.
+  template <int K, class S>
+  void evaluate_level(const Variables<S>& v, Recursion<S, K>& out) const {
+    static_assert(K >= 1 && K <= n, "recursion level out of range");
+    constexpr int i = K - 1;
+    constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
+    constexpr int NA = Structure::alpha_variable_count(kPrevious);
+    static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
+    using D = Dual<S, NA>;
+
+    // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
+    Variables<D> vd;
+    for (int m = 0; m < kVariables; ++m) {
+      vd[m] = D(v[m]);
+      if (slot[m] >= 0) vd[m].d[slot[m]] = S(1.0);
+    }
+    D a;
+    std::array<S, q> tau_previous{};
+    if constexpr (K == 1) {
+      a = reference_(vd[Structure::t_index]);
+    } else {
+      Recursion<D, K - 1> inner;
+      evaluate_level<K - 1>(vd, inner);
+      a = inner.alpha;
+      for (int k = 0; k < K - 1; ++k) out.z[k] = inner.z[k].v;
+      for (int j = 0; j < q; ++j) {
+        tau_previous[j] = inner.tau[j].v;
+        out.z_dalpha_dtheta[j] = inner.z_dalpha_dtheta[j].v;
+      }
+      for (int k = 0; k < r; ++k) out.rho_dot[k] = inner.rho_dot[k].v;
+    }
+    auto partial = [&a](int m) -> const S& { return a.d[slot[m]]; };
+
+    // --- plant functions at S ---------------------------------------------------------------
+    std::array<S, n> x{};
+    for (int k = 0; k < n; ++k) x[k] = v[Structure::x_offset + k];
+    const auto theta_hat = [&v](int j) -> const S& { return v[Structure::theta_offset + j]; };
+
+    // z_K
+    const S z = x[i] - a.v;
+    out.z[i] = z;
+
+    // w_K = [φ_K; 0] - Σ_{k<K} ∂a/∂x_k F_k  [+ β_{K-1} z_{K-1} e(b_{K-1})]
+    // ζ_K = -∂a/∂t - Σ_{k<K} ∂a/∂x_k f_k - Σ_{k∈U,k<K} ∂a/∂ϱ̂_k ϱ̇_k  [+ β_{K-1} z_{K-1}]
+    std::array<S, q> w{};
+    {
+      const std::array<S, p> phi = plant_.phi(i, x);
+      for (int j = 0; j < p; ++j) w[j] = phi[j];
+    }
+    S zeta = -partial(Structure::t_index);
+    S beta_previous{};
+    for (int k = 0; k < i; ++k) {
+      const int m = Structure::x_offset + k;
+      if (slot[m] < 0) continue;
+      const S& dadx = partial(m);
+      const S beta_k = plant_.beta(k, x);
+      const S drive = beta_k * x[k + 1];  // β_k x_{k+1}
+      if (k == i - 1) beta_previous = beta_k;
+      const std::array<S, p> phi_k = plant_.phi(k, x);
+      for (int j = 0; j < p; ++j) {
+        if (Structure::theta_first_step(j) > k) continue;  // promised zero
+        w[j] -= dadx * phi_k[j];
+      }
+      if (Structure::b_index(k) >= 0) {
+        w[Structure::b_index(k)] -= dadx * drive;  // F_k's b_k component
+      } else if (!Structure::is_unknown(k)) {
+        zeta -= dadx * drive;  // f_k
+      }
+      if (Structure::rho_index(k) >= 0) {
+        const int mr = Structure::rho_offset + Structure::rho_index(k);
+        if (slot[mr] >= 0) zeta -= partial(mr) * out.rho_dot[Structure::rho_index(k)];
+      }
+    }
+    if constexpr (i >= 1) {
+      if (slot[Structure::x_offset + i - 1] < 0) beta_previous = plant_.beta(i - 1, x);
+      const S cross = beta_previous * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
+      if (Structure::b_index(i - 1) >= 0) {
+        w[Structure::b_index(i - 1)] += cross;
+      } else if (!Structure::is_unknown(i - 1)) {
+        zeta += cross;
+      }
+    }
+
+    // τ_K = τ_{K-1} + w_K z_K
+    for (int j = 0; j < q; ++j) out.tau[j] = tau_previous[j] + w[j] * z;
+
+    // ᾱ_K = -c_K z_K - ζ_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
+    S alpha_bar = -gains_.c(i) * z - zeta;
+    for (int j = 0; j < q; ++j) alpha_bar -= w[j] * theta_hat(j);
+    std::array<S, q> gamma_tau{};
+    std::array<S, q> gamma_w{};
+    multiply_gamma(out.tau, gamma_tau);
+    multiply_gamma(w, gamma_w);
+    for (int j = 0; j < q; ++j) {
+      const int m = Structure::theta_offset + j;
+      if (slot[m] >= 0) alpha_bar += partial(m) * gamma_tau[j];
+      if constexpr (K >= 3) alpha_bar += out.z_dalpha_dtheta[j] * gamma_w[j];
+    }
+
+    // α_K = ᾱ_K / β_K, or ϱ̂_K ᾱ_K / β_K with dϱ̂_K/dt = -γ_K s_K ᾱ_K z_K for unknown b_K
+    const S beta = plant_.beta(i, x);
+    if constexpr (Structure::is_unknown(i)) {
+      constexpr int k = Structure::rho_index(i);
+      out.alpha = v[Structure::rho_offset + k] * alpha_bar / beta;
+      out.rho_dot[k] = -gains_.gamma(k) * double(Plant::coefficient_sign[i]) * alpha_bar * z;
+    } else {
+      out.alpha = alpha_bar / beta;
+    }
+
+    // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
+    if constexpr (K >= 2) {
+      for (int j = 0; j < q; ++j) {
+        const int m = Structure::theta_offset + j;
+        if (slot[m] >= 0) out.z_dalpha_dtheta[j] += z * partial(m);
+      }
+    }
+  }
+
+  template <class S, class Out>
+  void multiply_gamma(const std::array<S, q>& in, Out& out) const {
+    if (gamma_is_diagonal_) {
+      for (int j = 0; j < q; ++j) out[j] = gains_.Gamma(j, j) * in[j];
+      return;
+    }
+    for (int j = 0; j < q; ++j) {
+      S sum(0.0);
+      for (int l = 0; l < q; ++l) sum += gains_.Gamma(j, l) * in[l];
+      out[j] = sum;
+    }
+  }
+
+  void validate_gains() const {
+    for (int i = 0; i < n; ++i)
+      if (!(gains_.c(i) > 0.0) || !std::isfinite(gains_.c(i)))
+        throw std::invalid_argument("TuningFunctionController: gain c_" + std::to_string(i + 1) +
+                                    " must be positive and finite");
+    if (!gains_.Gamma.allFinite())
+      throw std::invalid_argument("TuningFunctionController: Gamma must be finite");
+    const double scale = gains_.Gamma.cwiseAbs().maxCoeff();
+    if (scale > 0.0) {
+      if (!gains_.Gamma.isApprox(gains_.Gamma.transpose(), 1e-12))
+        throw std::invalid_argument("TuningFunctionController: Gamma must be symmetric");
+      Eigen::LLT<ThetaMatrix> llt(gains_.Gamma);
+      if (llt.info() != Eigen::Success)
+        throw std::invalid_argument(
+            "TuningFunctionController: Gamma must be positive definite (or zero)");
+    }
+    for (int k = 0; k < r; ++k)
+      if (!(gains_.gamma(k) >= 0.0) || !std::isfinite(gains_.gamma(k)))
+        throw std::invalid_argument("TuningFunctionController: gamma_" + std::to_string(k + 1) +
+                                    " must be positive (or zero) and finite");
+  }
+
+  Plant plant_;
+  Reference reference_;
+  Gains gains_;
+  bool gamma_is_diagonal_ = true;
+};
+
+}  // namespace backstep

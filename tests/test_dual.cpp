@@ -1,0 +1,122 @@
+// Dual numbers against analytic derivatives: first derivatives of every function, and nested
+// (second and third) derivatives, to rounding.
+#include "backstep/dual.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+namespace backstep {
+namespace {
+
+using D1 = Dual<double, 1>;
+using D2 = Dual<double, 2>;
+
+constexpr double kTight = 4 * std::numeric_limits<double>::epsilon();
+
+void expect_relative(double actual, double expected, double tolerance = kTight) {
+  EXPECT_NEAR(actual, expected, tolerance * std::max(1.0, std::abs(expected)));
+}
+
+TEST(Dual, ArithmeticFollowsTheProductAndQuotientRules) {
+  const D2 x = D2::variable(1.7, 0);
+  const D2 y = D2::variable(-0.6, 1);
+  const D2 f = (x * y + 3.0) / (x - y) - 2.0 * x + y / 4.0 - 1.0 / y;
+  // f = (xy+3)/(x-y) - 2x + y/4 - 1/y
+  const double xv = 1.7, yv = -0.6, den = xv - yv;
+  const double dfdx = (yv * den - (xv * yv + 3.0)) / (den * den) - 2.0;
+  const double dfdy = (xv * den + (xv * yv + 3.0)) / (den * den) + 0.25 + 1.0 / (yv * yv);
+  expect_relative(f.v, (xv * yv + 3.0) / den - 2.0 * xv + yv / 4.0 - 1.0 / yv);
+  expect_relative(f.d[0], dfdx);
+  expect_relative(f.d[1], dfdy);
+}
+
+TEST(Dual, ElementaryFunctionsMatchAnalyticDerivatives) {
+  const double a = 0.37;
+  const D1 x = D1::variable(a, 0);
+  struct Case {
+    const char* name;
+    D1 value;
+    double f, df;
+  };
+  const Case cases[] = {
+      {"sqrt", sqrt(x), std::sqrt(a), 0.5 / std::sqrt(a)},
+      {"cbrt", cbrt(x), std::cbrt(a), 1.0 / (3.0 * std::cbrt(a) * std::cbrt(a))},
+      {"exp", exp(x), std::exp(a), std::exp(a)},
+      {"expm1", expm1(x), std::expm1(a), std::exp(a)},
+      {"log", log(x), std::log(a), 1.0 / a},
+      {"log1p", log1p(x), std::log1p(a), 1.0 / (1.0 + a)},
+      {"sin", sin(x), std::sin(a), std::cos(a)},
+      {"cos", cos(x), std::cos(a), -std::sin(a)},
+      {"tan", tan(x), std::tan(a), 1.0 / (std::cos(a) * std::cos(a))},
+      {"atan", atan(x), std::atan(a), 1.0 / (1.0 + a * a)},
+      {"sinh", sinh(x), std::sinh(a), std::cosh(a)},
+      {"cosh", cosh(x), std::cosh(a), std::sinh(a)},
+      {"tanh", tanh(x), std::tanh(a), 1.0 / (std::cosh(a) * std::cosh(a))},
+      {"abs(-x)", abs(-x), a, 1.0},  // d|-x|/dx = sign(x)
+      {"pow(x,2.5)", pow(x, 2.5), std::pow(a, 2.5), 2.5 * std::pow(a, 1.5)},
+      {"pow(x,-3)", pow(x, -3), std::pow(a, -3), -3.0 * std::pow(a, -4)},
+      {"pow(x,x)", pow(x, x), std::pow(a, a), std::pow(a, a) * (std::log(a) + 1.0)},
+      {"pow(2,x)", pow(2.0, x), std::pow(2.0, a), std::pow(2.0, a) * std::log(2.0)},
+      {"atan2(x,1-x)", atan2(x, 1.0 - x), std::atan2(a, 1.0 - a),
+       1.0 / (a * a + (1 - a) * (1 - a))},
+      {"hypot(x,2x)", hypot(x, 2.0 * x), std::sqrt(5.0) * a, std::sqrt(5.0)},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    expect_relative(c.value.v, c.f);
+    expect_relative(c.value.d[0], c.df, 8 * kTight);
+  }
+}
+
+TEST(Dual, NestedDualsGiveSecondAndThirdDerivatives) {
+  // f(t) = exp(sin t) · t³ ; derivatives by hand.
+  using J1 = Dual<double, 1>;
+  using J2 = Dual<J1, 1>;
+  using J3 = Dual<J2, 1>;
+  const double t = 0.8;
+  const J3 x = J3::variable(J2::variable(J1::variable(t, 0), 0), 0);
+  const J3 f = exp(sin(x)) * x * x * x;
+  const double s = std::sin(t), c = std::cos(t), e = std::exp(s);
+  const double g = e, g1 = e * c, g2 = e * (c * c - s), g3 = e * (c * c * c - 3 * s * c - c);
+  const double h = t * t * t, h1 = 3 * t * t, h2 = 6 * t, h3 = 6;
+  expect_relative(f.v.v.v, g * h);
+  expect_relative(f.d[0].v.v, g1 * h + g * h1);
+  expect_relative(f.d[0].d[0].v, g2 * h + 2 * g1 * h1 + g * h2, 16 * kTight);
+  expect_relative(f.d[0].d[0].d[0], g3 * h + 3 * g2 * h1 + 3 * g1 * h2 + g * h3, 32 * kTight);
+  // Symmetric paths through the nest agree.
+  EXPECT_DOUBLE_EQ(f.d[0].v.v, f.v.d[0].v);
+  EXPECT_DOUBLE_EQ(f.d[0].v.v, f.v.v.d[0]);
+}
+
+TEST(Dual, NestedMixedPartialsOfTwoVariables) {
+  // f(x, y) = x² y + sqrt(x y); Hessian by nesting Dual<Dual<double,2>,2>.
+  using Inner = Dual<double, 2>;
+  using Outer = Dual<Inner, 2>;
+  const double xv = 1.3, yv = 0.7;
+  const Outer x = Outer::variable(Inner::variable(xv, 0), 0);
+  const Outer y = Outer::variable(Inner::variable(yv, 1), 1);
+  const Outer f = x * x * y + sqrt(x * y);
+  const double r = std::sqrt(xv * yv);
+  expect_relative(f.d[0].v, 2 * xv * yv + 0.5 * yv / r);
+  expect_relative(f.d[1].v, xv * xv + 0.5 * xv / r);
+  expect_relative(f.d[0].d[0], 2 * yv - 0.25 * yv * yv / (r * r * r), 8 * kTight);
+  expect_relative(f.d[1].d[1], -0.25 * xv * xv / (r * r * r), 8 * kTight);
+  expect_relative(f.d[0].d[1], 2 * xv + 0.25 / r, 8 * kTight);
+  EXPECT_DOUBLE_EQ(f.d[0].d[1], f.d[1].d[0]);
+}
+
+TEST(Dual, ComparisonsUseValuesAndValueOfStripsNesting) {
+  using Outer = Dual<Dual<double, 1>, 2>;
+  const Outer a = Outer::variable(Dual<double, 1>::variable(2.5, 0), 1);
+  EXPECT_TRUE(a > 2.0);
+  EXPECT_TRUE(a < Outer(3.0));
+  EXPECT_FALSE(a == 2.4);
+  EXPECT_EQ(value_of(a), 2.5);
+  EXPECT_TRUE(isfinite(a));
+  EXPECT_FALSE(isfinite(sqrt(Outer(-1.0))));
+}
+
+}  // namespace
+}  // namespace backstep
