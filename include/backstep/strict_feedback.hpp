@@ -70,6 +70,18 @@ struct StrictFeedbackStructure {
   static constexpr int b_index(int i) {
     return (is_unknown(i) && i < n - 1) ? p + rho_index(i) : -1;
   }
+  /// The same maps as tables (constant loads, which the optimizer folds through loops).
+  static constexpr std::array<int, n> kRhoIndex = [] {
+    std::array<int, n> table{};
+    for (int i = 0; i < n; ++i) table[i] = rho_index(i);
+    return table;
+  }();
+  static constexpr std::array<int, n> kBIndex = [] {
+    std::array<int, n> table{};
+    for (int i = 0; i < n; ++i) table[i] = b_index(i);
+    return table;
+  }();
+
   /// Step at which θ_j first enters (0 when the plant promises nothing).
   static constexpr int theta_first_step(int j) {
     if constexpr (detail::has_theta_first_step<Plant>::value) {
@@ -132,7 +144,7 @@ struct StrictFeedbackParameters {
     Eigen::Matrix<double, Structure::q, 1> Theta;
     Theta.template head<Structure::p>() = theta;
     for (int i = 0; i < Structure::n; ++i)
-      if (Structure::b_index(i) >= 0) Theta(Structure::b_index(i)) = b(Structure::rho_index(i));
+      if (Structure::kBIndex[i] >= 0) Theta(Structure::kBIndex[i]) = b(Structure::kRhoIndex[i]);
     return Theta;
   }
   /// ϱ_k = 1/b_k, k ∈ U.
@@ -152,7 +164,7 @@ Eigen::Matrix<double, Plant::n, 1> strict_feedback_vector_field(
   Eigen::Matrix<double, n, 1> xdot;
   for (int i = 0; i < n; ++i) {
     const double next = (i + 1 < n) ? xs[i + 1] : u;
-    const double b = Structure::is_unknown(i) ? parameters.b(Structure::rho_index(i)) : 1.0;
+    const double b = Structure::is_unknown(i) ? parameters.b(Structure::kRhoIndex[i]) : 1.0;
     const std::array<double, Plant::p> phi = plant.phi(i, xs);
     double drift = 0.0;
     for (int j = 0; j < Plant::p; ++j) drift += phi[j] * parameters.theta(j);

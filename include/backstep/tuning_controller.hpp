@@ -193,21 +193,21 @@ class TuningFunctionController {
         if (Structure::theta_first_step(j) > k) continue;  // promised zero
         w[j] -= dadx * phi_k[j];
       }
-      if (Structure::b_index(k) >= 0) {
-        w[Structure::b_index(k)] -= dadx * drive;  // F_k's b_k component
+      if (const int b = Structure::kBIndex[k]; b >= 0) {
+        w[b] -= dadx * drive;  // F_k's b_k component
       } else if (!Structure::is_unknown(k)) {
         zeta -= dadx * drive;  // f_k
       }
-      if (Structure::rho_index(k) >= 0) {
-        const int mr = Structure::rho_offset + Structure::rho_index(k);
-        if (slot[mr] >= 0) zeta -= partial(mr) * out.rho_dot[Structure::rho_index(k)];
+      if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
+        const int mr = Structure::rho_offset + k_rho;
+        if (slot[mr] >= 0) zeta -= partial(mr) * out.rho_dot[k_rho];
       }
     }
     if constexpr (i >= 1) {
       if (slot[Structure::x_offset + i - 1] < 0) beta_previous = plant_.beta(i - 1, x);
       const S cross = beta_previous * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
-      if (Structure::b_index(i - 1) >= 0) {
-        w[Structure::b_index(i - 1)] += cross;
+      if constexpr (Structure::kBIndex[i - 1] >= 0) {
+        w[Structure::kBIndex[i - 1]] += cross;
       } else if (!Structure::is_unknown(i - 1)) {
         zeta += cross;
       }
