@@ -33,7 +33,9 @@
 //  * Ownership: each integrator owns its SUNContext and all SUNDIALS objects.
 //    Movable, not copyable; a moved-from integrator may only be destroyed or
 //    assigned to. Distinct integrators may run on distinct threads.
-//  * Works with SUNDIALS 6.x and 7.x; sunrealtype must be double.
+//  * Works with SUNDIALS 6.x and 7.x; sunrealtype must be double. CVODE
+//    warnings (e.g. "t + h = t") are dropped under SUNDIALS 6, whose error
+//    handler this replaces; under SUNDIALS 7 they go to SUNDIALS' logger.
 
 #pragma once
 
@@ -132,7 +134,8 @@ inline const char* describe_cvode_flag(int flag) {
   switch (flag) {
     case CV_TOO_MUCH_WORK: return "too much work";
     case CV_TOO_MUCH_ACC: return "too much accuracy requested for double precision";
-    case CV_ERR_FAILURE: return "repeated local error test failures (singularity or discontinuity?)";
+    case CV_ERR_FAILURE:
+      return "repeated local error test failures (singularity or discontinuity?)";
     case CV_CONV_FAILURE: return "repeated Newton convergence failures (wrong Jacobian?)";
     case CV_LINIT_FAIL: return "linear solver initialization failed";
     case CV_LSETUP_FAIL: return "linear solver setup failed (Jacobian evaluation or factorization)";
@@ -153,7 +156,7 @@ inline const char* describe_cvode_flag(int flag) {
 
 inline std::string format_time(double t) {
   std::ostringstream out;
-  out.precision(10);
+  out.precision(12);
   out << t;
   return out.str();
 }
@@ -349,8 +352,9 @@ class CvodeIntegrator {
                 "jacobian must be callable as "
                 "bool(double t, const Vector& y, const Vector& ydot, Matrix& J)");
 
-  // Everything CVODE points into. Heap-allocated once, so its address (the
-  // CVODE user_data) survives moves of the integrator; never moved itself.
+  // Everything CVODE points into. Heap-allocated once per integrator (never
+  // per call), so its address, CVODE's user_data, survives moves of the
+  // integrator; it is never moved itself.
   struct Solver {
     Solver(Rhs&& rhs_in, Jacobian&& jacobian_in, double t0, const Vector& y0,
            const CvodeOptions& options)
@@ -398,8 +402,9 @@ class CvodeIntegrator {
       }
       check(CVodeSetMaxNumSteps(cvode, options.max_steps_per_output), "CVodeSetMaxNumSteps");
       check(CVodeSetMaxOrd(cvode, options.max_order), "CVodeSetMaxOrd");
-      check(CVodeSetMaxStep(cvode, options.max_step_size), "CVodeSetMaxStep");  // 0 = none
-      check(CVodeSetInitStep(cvode, options.initial_step_size), "CVodeSetInitStep");  // 0 = estimate
+      // CVODE reads 0 as "no limit" and "estimate it", exactly like CvodeOptions.
+      check(CVodeSetMaxStep(cvode, options.max_step_size), "CVodeSetMaxStep");
+      check(CVodeSetInitStep(cvode, options.initial_step_size), "CVodeSetInitStep");
       if (std::isfinite(options.stop_time)) {
         check(CVodeSetStopTime(cvode, options.stop_time), "CVodeSetStopTime");
       }
@@ -423,7 +428,9 @@ class CvodeIntegrator {
         self.callback_exception = std::current_exception();
         return detail::kCallbackUnrecoverable;
       }
-      if (!ydot_view.allFinite()) return self.recoverable_failure(t, "rhs returned a non-finite ydot");
+      if (!ydot_view.allFinite()) {
+        return self.recoverable_failure(t, "rhs returned a non-finite ydot");
+      }
       return detail::kCallbackSuccess;
     }
 
