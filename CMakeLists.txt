@@ -77,7 +77,7 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
 # ---- project-internal builds ----
 if(BACKSTEP_IS_TOP_LEVEL)
   set(CMAKE_CXX_EXTENSIONS OFF)
-  add_library(backstep_warnings INTERFACE)
+  add_library(backstep_warnings INTERFACE)  # project-internal targets only
   target_compile_options(backstep_warnings INTERFACE -Wall -Wextra -Wpedantic)
   if(BACKSTEP_SANITIZE)
     target_compile_options(backstep_warnings INTERFACE
@@ -86,6 +86,9 @@ if(BACKSTEP_IS_TOP_LEVEL)
   endif()
 endif()
 
+if(TARGET backstep_sim AND (BACKSTEP_BUILD_APPS OR BACKSTEP_BUILD_TESTS OR BACKSTEP_BUILD_BENCHMARKS))
+  add_subdirectory(src)
+endif()
 if(BACKSTEP_BUILD_APPS AND TARGET backstep_sim)
   add_subdirectory(apps)
 endif()

@@ -74,5 +74,20 @@ TEST(Reference, AnyReferenceDispatchesToItsKind) {
   EXPECT_NEAR(d[1], 2.0 * std::cos(0.5), 1e-15);
 }
 
+TEST(Reference, ClosedFormDerivativesAgreeWithDualNumberJets) {
+  const FilteredStepReference step(0.1 / 0.1, 52.3, 6);
+  const SineReference sine{1.0, 1.0, 0.0, 0.0};
+  for (double t : {0.004, 0.05, 0.11, 0.3, 1.7}) {
+    const auto closed_step = reference_derivatives<5>(step, t);
+    const auto jets_step = reference_derivatives_by_jets<5>(step, t);
+    const auto closed_sine = reference_derivatives<5>(sine, t);
+    const auto jets_sine = reference_derivatives_by_jets<5>(sine, t);
+    for (int k = 0; k <= 5; ++k) {
+      EXPECT_NEAR(closed_step[k], jets_step[k], 1e-12 * std::pow(52.3, k)) << "t " << t << " k " << k;
+      EXPECT_NEAR(closed_sine[k], jets_sine[k], 1e-15) << "t " << t << " k " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace backstep

@@ -66,6 +66,12 @@ class LyapunovFunction {
                double t) const {
     return value(Controller::pack(x, theta_hat, rho_hat, t));
   }
+  /// V from error coordinates already computed (e.g. by the controller at the same point).
+  double value_from_errors(const StateVector& z, const ThetaVector& theta_hat,
+                           const RhoVector& rho_hat) const {
+    return 0.5 * z.squaredNorm() +
+           parameter_part(Controller::pack(StateVector::Zero(), theta_hat, rho_hat, 0.0));
+  }
 
   /// dV/dt along (ẋ, dΘ̂/dt, dϱ̂/dt) at (x, Θ̂, ϱ̂, t).
   Rate rate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,

@@ -21,6 +21,7 @@
 #include <Eigen/Core>
 
 #include "backstep/dual.hpp"
+#include "backstep/reference.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep {
@@ -73,8 +74,9 @@ class TuningFunctionController {
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                 double t, Output& out) const {
     const Variables<double> v = pack(x, theta_hat, rho_hat, t);
+    const ReferenceDerivatives yr = reference_derivatives<n>(reference_, t);
     Recursion<double, n> top;
-    evaluate_level<n>(v, top);
+    evaluate_level<n>(v, yr, top);
     out.u = top.alpha;
     for (int i = 0; i < n; ++i) out.z(i) = top.z[i];
     multiply_gamma(top.tau, out.theta_hat_dot);
@@ -91,11 +93,13 @@ class TuningFunctionController {
   template <class S>
   std::array<S, n> errors(const Variables<S>& v) const {
     std::array<S, n> z{};
+    const ReferenceDerivatives yr =
+        reference_derivatives<n>(reference_, value_of(v[Structure::t_index]));
     if constexpr (n == 1) {
-      z[0] = v[0] - reference_(v[Structure::t_index]);
+      z[0] = v[0] - compose_with_derivatives<n>(yr.data(), v[Structure::t_index]);
     } else {
       Recursion<S, n - 1> below;
-      evaluate_level<n - 1>(v, below);
+      evaluate_level<n - 1>(v, yr, below);
       for (int i = 0; i < n - 1; ++i) z[i] = below.z[i];
       z[n - 1] = v[n - 1] - below.alpha;
     }
@@ -113,6 +117,10 @@ class TuningFunctionController {
   }
 
  private:
+  // y_r, ..., y_r^(n) at the evaluation time: the reference enters only through these (closed
+  // form where the reference has one), composed onto the duals in t at every depth.
+  using ReferenceDerivatives = std::array<double, n + 1>;
+
   // What the recursion carries from level K to level K+1, at scalar S.
   template <class S, int K>
   struct Recursion {
@@ -132,7 +140,8 @@ class TuningFunctionController {
 
   // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S.
   template <int K, class S>
-  void evaluate_level(const Variables<S>& v, Recursion<S, K>& out) const {
+  void evaluate_level(const Variables<S>& v, const ReferenceDerivatives& yr,
+                      Recursion<S, K>& out) const {
     static_assert(K >= 1 && K <= n, "recursion level out of range");
     constexpr int i = K - 1;
     constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
@@ -149,10 +158,10 @@ class TuningFunctionController {
     D a;
     std::array<S, q> tau_previous{};
     if constexpr (K == 1) {
-      a = reference_(vd[Structure::t_index]);
+      a = compose_with_derivatives<n>(yr.data(), vd[Structure::t_index]);
     } else {
       Recursion<D, K - 1> inner;
-      evaluate_level<K - 1>(vd, inner);
+      evaluate_level<K - 1>(vd, yr, inner);
       a = inner.alpha;
       for (int k = 0; k < K - 1; ++k) out.z[k] = inner.z[k].v;
       for (int j = 0; j < q; ++j) {
