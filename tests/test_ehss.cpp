@@ -109,7 +109,8 @@ TEST(EhssModel, NominalParametersAreTheThesisStarSet) {
   EXPECT_DOUBLE_EQ(star.total_volume_m3, 0.9 * 0.001);
   EXPECT_DOUBLE_EQ(star.bulk_modulus_pa, 1.1 * 700e6);
   EXPECT_DOUBLE_EQ(star.mass_kg, 0.8 * 3.3);
-  EXPECT_DOUBLE_EQ(star.valve_frequency_rad_s, 0.9 * 255.0);
+  EXPECT_DOUBLE_EQ(star.flow_gain_m2_per_s_sqrt_pa, 0.9 * 1.5e-4);  // w* = 0.9 w: area gradient
+  EXPECT_DOUBLE_EQ(star.valve_frequency_rad_s, 255.0);
   EXPECT_DOUBLE_EQ(star.valve_damping, 1.1 * 0.6);
   EXPECT_DOUBLE_EQ(star.leakage_m3_per_s_pa, 0.8 * kTable.leakage_m3_per_s_pa);
   const ControllerModel model(star, Scaling{});

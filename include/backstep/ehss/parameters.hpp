@@ -18,7 +18,8 @@ struct PhysicalParameters {
   double flow_gain_m2_per_s_sqrt_pa = 1.5e-4;   // C
   double supply_pressure_pa = 21e6;             // P_s
   double mass_kg = 3.3;                         // m, actuator and load
-  // Table 4.2's "W = 255 rad/sec" is the valve's natural frequency ω_e.
+  // Table 4.2's "W = 255 rad/sec" is, by its unit, the valve's natural frequency ω_e (Table 4.1
+  // calls W the area gradient, which enters only through C here).
   double valve_frequency_rad_s = 255.0;         // ω_e
   double valve_damping = 0.6;                   // ξ_e
   // The thesis' friction bound f_f = ξ1 x_L² + ξ2 ẋ_L², its regressor.
@@ -29,15 +30,17 @@ struct PhysicalParameters {
   static PhysicalParameters thesis_table_4_2() { return {}; }
 
   /// The controller's nominal ("*") parameters, thesis section 4.5: S* = 0.9 S,
-  /// V_t* = 0.9 V_t, β_e* = 1.1 β_e, C_tm* = 0.8 C_tm, ω_e* = 0.9 ω_e ("w* = 0.9 w", applied to
-  /// the valve frequency, the table's W), m* = 0.8 m, ξ_e* = 1.1 ξ_e. C, P_s, ξ1, ξ2 as they are.
+  /// V_t* = 0.9 V_t, β_e* = 1.1 β_e, C_tm* = 0.8 C_tm, w* = 0.9 w, m* = 0.8 m, ξ_e* = 1.1 ξ_e.
+  /// "w" is read as the spool area gradient of eq. (4.2), Q_L = C_d w x_v √(...), so C* = 0.9 C:
+  /// the thesis writes the valve frequency as w_e (eq. 4.3), as it writes ξ_e* for its damping.
+  /// P_s, ω_e, ξ1, ξ2 are taken as known.
   PhysicalParameters nominal() const {
     PhysicalParameters p = *this;
     p.ram_area_m2 *= 0.9;
     p.total_volume_m3 *= 0.9;
     p.bulk_modulus_pa *= 1.1;
     p.leakage_m3_per_s_pa *= 0.8;
-    p.valve_frequency_rad_s *= 0.9;
+    p.flow_gain_m2_per_s_sqrt_pa *= 0.9;
     p.mass_kg *= 0.8;
     p.valve_damping *= 1.1;
     return p;

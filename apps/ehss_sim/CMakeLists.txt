@@ -1,0 +1,5 @@
+find_package(CLI11 CONFIG REQUIRED)
+add_executable(ehss_sim main.cpp)
+target_link_libraries(ehss_sim PRIVATE backstep::ehss_simulation CLI11::CLI11 backstep_warnings)
+target_compile_definitions(ehss_sim PRIVATE BACKSTEP_VERSION="${PROJECT_VERSION}")
+install(TARGETS ehss_sim)

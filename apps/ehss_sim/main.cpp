@@ -1,0 +1,176 @@
+// ehss_sim: simulate the thesis' electro-hydraulic servo system under the adaptive
+// tuning-function controller and write the closed-loop trace as CSV.
+//
+// Exit status: 0 success (also --help, --version), 2 bad input (nothing written),
+// 3 the simulation failed (the rows until then kept in <out stem>.partial.csv).
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "backstep/sim/ehss_simulation.hpp"
+#include "backstep/sim/trace.hpp"
+
+namespace {
+
+using backstep::sim::ControllerPath;
+using backstep::sim::EhssCase;
+using backstep::sim::EhssPlantKind;
+using backstep::sim::EhssScenario;
+
+constexpr int kExitBadInput = 2;
+constexpr int kExitSimulationFailed = 3;
+
+// Validators whose messages CLI11 prefixes with the flag's name.
+const CLI::Validator kPositiveFinite(
+    [](std::string& text) -> std::string {
+      const double value = std::stod(text);
+      if (!std::isfinite(value)) return "must be a finite number, got " + text;
+      if (!(value > 0.0)) return "must be positive, got " + text;
+      return {};
+    },
+    "POSITIVE");
+const CLI::Validator kNonNegativeFinite(
+    [](std::string& text) -> std::string {
+      const double value = std::stod(text);
+      if (!std::isfinite(value)) return "must be a finite number, got " + text;
+      if (!(value >= 0.0)) return "must be >= 0, got " + text;
+      return {};
+    },
+    "NON-NEGATIVE");
+
+// "--gains 100,100,50,50,50": exactly five positive finite numbers.
+std::vector<double> parse_gains(const std::string& text) {
+  std::vector<double> gains;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ',')) {
+    std::size_t used = 0;
+    double value = 0.0;
+    try {
+      value = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size())
+      throw CLI::ValidationError("--gains", "'" + item + "' is not a number");
+    if (!std::isfinite(value) || !(value > 0.0))
+      throw CLI::ValidationError("--gains", "every gain must be positive and finite, got " + item);
+    gains.push_back(value);
+  }
+  if (gains.size() != 5 || (!text.empty() && text.back() == ','))
+    throw CLI::ValidationError("--gains", "expected exactly 5 comma-separated gains c1,...,c5, got '" + text + "'");
+  return gains;
+}
+
+struct Options {
+  std::string reference_case = "step";
+  double duration_s = 0.0;  // 0: the case's default
+  std::string gains = "100,100,50,50,50";
+  double gamma = 1.0;
+  std::string plant = "real";
+  std::string controller = "closed-form";
+  double relative_tolerance = 1e-8;
+  double absolute_tolerance = 1e-10;
+  double output_step_s = 1e-3;
+  std::string out;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Simulate the single-rod electro-hydraulic servo system (thesis ch. 4) under\n"
+               "adaptive backstepping with tuning functions; write the trace as CSV.",
+               "ehss_sim"};
+  app.set_version_flag("--version", std::string("ehss_sim ") + BACKSTEP_VERSION);
+  Options o;
+  app.add_option("--case", o.reference_case, "Reference: step (0.1 m, 6th-order prefilter) or sine (0.1 sin t m)")
+      ->check(CLI::IsMember({"step", "sine"}))->capture_default_str();
+  app.add_option("--duration", o.duration_s, "Simulated time in s (default: 2 for step, 10 for sine)")
+      ->check(kPositiveFinite);
+  app.add_option("--gains", o.gains, "Gains c1,...,c5 (1/s), comma-separated")->capture_default_str();
+  app.add_option("--gamma", o.gamma, "Adaptation rate γ: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²; 0 = no adaptation")
+      ->check(kNonNegativeFinite)->capture_default_str();
+  app.add_option("--plant", o.plant, "real: thesis plant (sgn(x_v) orifice); matched: exactly the controller's model class")
+      ->check(CLI::IsMember({"real", "matched"}))->capture_default_str();
+  app.add_option("--controller", o.controller, "closed-form (generated, fast) or dual (generic dual-number core)")
+      ->check(CLI::IsMember({"closed-form", "dual"}))->capture_default_str();
+  app.add_option("--rtol", o.relative_tolerance, "CVODE relative tolerance")->check(kPositiveFinite)->capture_default_str();
+  app.add_option("--atol", o.absolute_tolerance, "CVODE absolute tolerance (per-unit states)")->check(kPositiveFinite)->capture_default_str();
+  app.add_option("--output-step", o.output_step_s, "Output grid step in s")->check(kPositiveFinite)->capture_default_str();
+  app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv)");
+
+  EhssScenario scenario;
+  std::vector<double> gains;
+  try {
+    app.parse(argc, argv);
+    gains = parse_gains(o.gains);
+    scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
+    if (o.duration_s > 0.0) scenario.simulation.duration_s = o.duration_s;
+    if (o.output_step_s > scenario.simulation.duration_s)
+      throw CLI::ValidationError("--output-step", "must not exceed the duration (" +
+                                 std::to_string(scenario.simulation.duration_s) + " s)");
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string message = e.what();
+    for (char& ch : message)
+      if (ch == '\n') ch = ' ';
+    std::cerr << "ehss_sim: error: " << message << "\n";
+    return kExitBadInput;
+  }
+  for (int i = 0; i < 5; ++i) scenario.c[i] = gains[i];
+  scenario.gamma = o.gamma;
+  scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
+  scenario.controller = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
+  scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
+  scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
+  scenario.simulation.output_step_s = o.output_step_s;
+  if (o.out.empty()) o.out = "ehss_" + o.reference_case + ".csv";
+
+  std::unique_ptr<backstep::sim::CsvTraceFile> file;
+  try {
+    file = std::make_unique<backstep::sim::CsvTraceFile>(o.out);
+  } catch (const std::exception& e) {
+    std::cerr << "ehss_sim: error: --out: " << e.what() << "\n";
+    return kExitBadInput;
+  }
+
+  backstep::sim::EhssRunResult result;
+  try {
+    result = backstep::sim::run_ehss_simulation(scenario, *file);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "ehss_sim: error: " << e.what() << "\n";
+    return kExitBadInput;  // the temporary file is removed with `file`
+  }
+  if (!result.outcome.completed) {
+    const auto partial = file->keep_as_partial(result.outcome.failure);
+    std::cerr << "ehss_sim: simulation failed after t = " << result.outcome.last_output_time
+              << " s: " << result.outcome.failure << "\n"
+              << "ehss_sim: the " << result.rows << " rows computed are in " << partial.string()
+              << " (marked partial); " << o.out << " was not touched\n";
+    return kExitSimulationFailed;
+  }
+  try {
+    file->commit();
+  } catch (const std::exception& e) {
+    std::cerr << "ehss_sim: error: " << e.what() << "\n";
+    return kExitSimulationFailed;
+  }
+  const auto& stats = result.outcome.statistics;
+  std::fprintf(stderr,
+               "ehss_sim: %s case, %s plant, %s controller: %ld rows -> %s\n"
+               "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
+               "  CVODE: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
+               o.reference_case.c_str(), o.plant.c_str(), o.controller.c_str(), result.rows,
+               o.out.c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
+               result.peak_abs_u_m, stats.steps, stats.rhs_evaluations, stats.jacobian_evaluations,
+               result.wall_time_s);
+  return 0;
+}
