@@ -5,6 +5,9 @@
 // 3 the simulation failed (the rows until then kept in <out stem>.partial.csv).
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <optional>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -25,23 +28,30 @@ using backstep::sim::EhssScenario;
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;
 
+// The number in `text`, or nothing when text is not entirely a number.
+std::optional<double> parse_number(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double value = std::strtod(text.c_str(), &end);
+  if (end != text.c_str() + text.size()) return std::nullopt;
+  return value;
+}
+
 // Validators whose messages CLI11 prefixes with the flag's name.
-const CLI::Validator kPositiveFinite(
-    [](std::string& text) -> std::string {
-      const double value = std::stod(text);
-      if (!std::isfinite(value)) return "must be a finite number, got " + text;
-      if (!(value > 0.0)) return "must be positive, got " + text;
-      return {};
-    },
-    "POSITIVE");
-const CLI::Validator kNonNegativeFinite(
-    [](std::string& text) -> std::string {
-      const double value = std::stod(text);
-      if (!std::isfinite(value)) return "must be a finite number, got " + text;
-      if (!(value >= 0.0)) return "must be >= 0, got " + text;
-      return {};
-    },
-    "NON-NEGATIVE");
+CLI::Validator number_validator(bool allow_zero) {
+  return CLI::Validator(
+      [allow_zero](std::string& text) -> std::string {
+        const std::optional<double> value = parse_number(text);
+        if (!value) return "'" + text + "' is not a number";
+        if (!std::isfinite(*value)) return "must be a finite number, got " + text;
+        if (allow_zero ? !(*value >= 0.0) : !(*value > 0.0))
+          return std::string(allow_zero ? "must be >= 0" : "must be positive") + ", got " + text;
+        return {};
+      },
+      allow_zero ? "NON-NEGATIVE" : "POSITIVE");
+}
+const CLI::Validator kPositiveFinite = number_validator(false);
+const CLI::Validator kNonNegativeFinite = number_validator(true);
 
 // "--gains 100,100,50,50,50": exactly five positive finite numbers.
 std::vector<double> parse_gains(const std::string& text) {
@@ -49,15 +59,9 @@ std::vector<double> parse_gains(const std::string& text) {
   std::stringstream stream(text);
   std::string item;
   while (std::getline(stream, item, ',')) {
-    std::size_t used = 0;
-    double value = 0.0;
-    try {
-      value = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size())
-      throw CLI::ValidationError("--gains", "'" + item + "' is not a number");
+    const std::optional<double> parsed = parse_number(item);
+    if (!parsed) throw CLI::ValidationError("--gains", "'" + item + "' is not a number");
+    const double value = *parsed;
     if (!std::isfinite(value) || !(value > 0.0))
       throw CLI::ValidationError("--gains", "every gain must be positive and finite, got " + item);
     gains.push_back(value);
@@ -77,6 +81,7 @@ struct Options {
   double relative_tolerance = 1e-8;
   double absolute_tolerance = 1e-10;
   double output_step_s = 1e-3;
+  long max_steps = 500000;
   std::string out;
 };
 
@@ -102,6 +107,8 @@ int main(int argc, char** argv) {
   app.add_option("--rtol", o.relative_tolerance, "CVODE relative tolerance")->check(kPositiveFinite)->capture_default_str();
   app.add_option("--atol", o.absolute_tolerance, "CVODE absolute tolerance (per-unit states)")->check(kPositiveFinite)->capture_default_str();
   app.add_option("--output-step", o.output_step_s, "Output grid step in s")->check(kPositiveFinite)->capture_default_str();
+  app.add_option("--max-steps", o.max_steps, "CVODE step limit between two output times")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv)");
 
   EhssScenario scenario;
@@ -132,6 +139,7 @@ int main(int argc, char** argv) {
   scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
   scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
   scenario.simulation.output_step_s = o.output_step_s;
+  scenario.simulation.cvode.max_steps_per_output = o.max_steps;
   if (o.out.empty()) o.out = "ehss_" + o.reference_case + ".csv";
 
   std::unique_ptr<backstep::sim::CsvTraceFile> file;
