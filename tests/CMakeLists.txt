@@ -26,3 +26,10 @@ if(TARGET ehss_sim)
   target_compile_definitions(test_ehss_sim_cli PRIVATE EHSS_SIM_PATH="$<TARGET_FILE:ehss_sim>")
   add_dependencies(test_ehss_sim_cli ehss_sim)
 endif()
+
+# A separate project consumes the installed package (find_package(backstep CONFIG)).
+add_test(NAME InstalledPackage.ConsumerProjectBuildsAndRuns
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                 -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)

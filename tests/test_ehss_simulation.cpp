@@ -1,6 +1,7 @@
 // The EHSS closed loop under CVODE: the thesis' step and sine cases meet their tracking
 // targets; on the matched plant V(t) - V(0) + Q(t) = 0 along the whole run.
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -85,7 +86,9 @@ void expect_lyapunov_balance(const SimulatedRun& r) {
   for (std::size_t k = 1; k < rows.size(); ++k)
     trapezoid += 0.5 * (rows[k][t] - rows[k - 1][t]) * (dissipation(rows[k]) + dissipation(rows[k - 1]));
   EXPECT_NEAR(trapezoid, rows.back()[Q], 0.05 * rows.back()[Q]);
-  ::testing::Test::RecordProperty("max_abs_V_minus_V0_plus_Q_over_V0", std::to_string(worst / V0));
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", worst / V0);
+  ::testing::Test::RecordProperty("max_abs_V_minus_V0_plus_Q_over_V0", text);
 }
 
 TEST(EhssSimulation, MatchedPlantStepKeepsTheLyapunovBalance) {

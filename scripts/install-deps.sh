@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Installs what building, testing and plotting need on Debian 12 (or later): Debian packages
+# through apt-get (only when one is missing) and the Python packages through pip.
+#   scripts/install-deps.sh            build + test + plots
+#   scripts/install-deps.sh --bench    also Google Benchmark's peer, CasADi
+set -euo pipefail
+
+packages=(cmake ninja-build g++ libeigen3-dev libsundials-dev libgtest-dev libcli11-dev libbenchmark-dev)
+missing=()
+for package in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}"
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+python_packages=(numpy matplotlib)
+[ "${1:-}" = "--bench" ] && python_packages+=(casadi)
+for module in "${python_packages[@]}"; do
+  python3 -c "import $module" 2>/dev/null || python3 -m pip install --quiet "$module"
+done

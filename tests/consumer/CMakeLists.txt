@@ -1,0 +1,6 @@
+# A project that uses an installed backstep through find_package, as a user's would.
+cmake_minimum_required(VERSION 3.16)
+project(backstep_consumer LANGUAGES CXX)
+find_package(backstep 0.1 CONFIG REQUIRED)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE backstep::backstep)
