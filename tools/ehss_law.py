@@ -1,7 +1,8 @@
 """The EHSS tuning-function law of spec/tuning-functions.md, derived symbolically.
 
-One derivation, two symbolic back ends: SymPy (for the closed-form C++ fast path that
-tools/generate_fast_controller.py writes) and CasADi SX (for the peer that bench/ compiles).
+One derivation, three symbolic back ends: the hash-consed DAG of expression_dag.py (for the
+closed-form C++ fast path that tools/generate_fast_controller.py writes), SymPy (an independent
+check of it) and CasADi SX (for the peer that bench/ compiles).
 The recursion here is written independently of the C++ core, from the spec, so agreement between
 the generated code and the dual-number core is a real cross-check.
 
@@ -28,6 +29,15 @@ class Backend:
             self.symbol = sympy.Symbol
             self.sqrt = sympy.sqrt
             self.diff = lambda expr, var: sympy.diff(expr, var)
+            self.gradient = lambda expr, variables: [sympy.diff(expr, v) for v in variables]
+        elif name == "dag":
+            import expression_dag
+
+            self.lib = expression_dag
+            self.symbol = expression_dag.var
+            self.sqrt = expression_dag.sqrt
+            self.diff = expression_dag.diff
+            self.gradient = expression_dag.gradient
         elif name == "casadi":
             import casadi
 
@@ -35,6 +45,7 @@ class Backend:
             self.symbol = casadi.SX.sym
             self.sqrt = casadi.sqrt
             self.diff = lambda expr, var: casadi.jacobian(expr, var)
+            self.gradient = lambda expr, variables: [casadi.jacobian(expr, v) for v in variables]
         else:
             raise ValueError(f"unknown backend {name!r}")
 
@@ -78,16 +89,14 @@ def derive(backend_name="sympy"):
     def f(k):
         return 0 if k in unknown else beta(k) * x[k + 1]
 
-    def d(expr, var):
-        if isinstance(expr, (int, float)):
-            return 0
-        return B.diff(expr, var)
+    variables = x + theta + list(rho.values()) + yr
 
-    def d_dt(expr):
-        total = 0
-        for k in range(n):
-            total = total + d(expr, yr[k]) * yr[k + 1]
-        return total
+    def partials_of(expr):
+        """All first partials of expr, from one gradient call (reverse mode in the DAG)."""
+        if isinstance(expr, (int, float)):
+            return lambda var: 0
+        table = dict(zip(map(id, variables), B.gradient(expr, variables)))
+        return lambda var: table[id(var)]
 
     # Recursion, spec numbering i = 1..n (code step i-1).
     alpha_prev = yr[0]
@@ -99,18 +108,21 @@ def derive(backend_name="sympy"):
     for i in range(1, n + 1):
         code = i - 1
         a = alpha_prev
+        d = partials_of(a)
         zi = x[code] - a
         z.append(zi)
         w = phi(code) + [0, 0]
-        zeta = -d_dt(a)
+        zeta = 0
+        for k in range(n):  # -∂a/∂t, with t entering through y_r only
+            zeta = zeta - d(yr[k]) * yr[k + 1]
         for k in range(code):
-            dadx = d(a, x[k])
+            dadx = d(x[k])
             Fk = F(k)
             for j in range(q):
                 w[j] = w[j] - dadx * Fk[j]
             zeta = zeta - dadx * f(k)
             if k in unknown:
-                zeta = zeta - d(a, rho[k]) * rho_dot[k]
+                zeta = zeta - d(rho[k]) * rho_dot[k]
         if code >= 1:
             cross = beta(code - 1) * z[code - 1]
             if (code - 1) in b_slot:
@@ -118,7 +130,7 @@ def derive(backend_name="sympy"):
             elif (code - 1) not in unknown:
                 zeta = zeta + cross
         tau = [tau[j] + w[j] * zi for j in range(q)]
-        da_dtheta = [d(a, theta[j]) for j in range(q)]
+        da_dtheta = [d(theta[j]) for j in range(q)]
         dalpha_dtheta[i - 1] = da_dtheta
         ab = -c[code] * zi - zeta
         for j in range(q):

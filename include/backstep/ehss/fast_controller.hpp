@@ -4,6 +4,7 @@
 // normalization the EHSS uses). test_ehss_fast_controller checks it against the generic path.
 #pragma once
 
+#include <array>
 #include <stdexcept>
 #include <utility>
 
@@ -33,8 +34,10 @@ class FastController {
     (void)Generic(model_, reference_, gains_);  // the generic constructor validates the gains
     if (!gains_.Gamma.isDiagonal(0.0))
       throw std::invalid_argument("ehss::FastController: Gamma must be diagonal");
-    gamma_diagonal_ = gains_.Gamma.diagonal();
-    beta_coefficient_ = model_.beta_coefficient();
+    const ThetaVector gamma_diagonal = gains_.Gamma.diagonal();
+    detail::tuning_law_constants(gains_.c.data(), gamma_diagonal.data(), gains_.gamma.data(),
+                                 model_.scaling().rate_rad_s, model_.beta_coefficient(),
+                                 constants_.data());
   }
 
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
@@ -42,9 +45,8 @@ class FastController {
     model_.check_domain(x);
     const auto yr = reference_.derivatives<n>(t);
     detail::tuning_law_generated(x.data(), theta_hat.data(), rho_hat.data(), yr.data(),
-                                 gains_.c.data(), gamma_diagonal_.data(), gains_.gamma.data(),
-                                 model_.scaling().rate_rad_s, beta_coefficient_, &out.u,
-                                 out.theta_hat_dot.data(), out.rho_hat_dot.data(), out.z.data());
+                                 constants_.data(), &out.u, out.theta_hat_dot.data(),
+                                 out.rho_hat_dot.data(), out.z.data());
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {
@@ -61,8 +63,8 @@ class FastController {
   ControllerModel model_;
   AnyReference reference_;
   Gains gains_;
-  ThetaVector gamma_diagonal_;
-  double beta_coefficient_ = 0.0;
+  // Subexpressions of the law that depend on the gains and the model's constants only.
+  std::array<double, detail::kTuningLawConstants> constants_{};
 };
 
 }  // namespace backstep::ehss
