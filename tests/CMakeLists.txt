@@ -33,3 +33,10 @@ add_test(NAME InstalledPackage.ConsumerProjectBuildsAndRuns
                  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+
+# The committed closed-form EHSS law is what its generator writes today.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  add_test(NAME GeneratedCode.FastControllerIsUpToDate
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/generate_fast_controller.py --check)
+endif()

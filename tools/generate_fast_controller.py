@@ -4,7 +4,7 @@ in closed form, derived by tools/ehss_law.py on the hash-consed expression DAG o
 tools/expression_dag.py (reverse-mode gradients, structural sharing) and emitted as C++.
 
 Run from the repository root:  python3 tools/generate_fast_controller.py   (under a second)
-The output is committed; test_ehss_fast_controller checks it against the generic dual-number
+The output is committed; tests/test_ehss.cpp checks it against the generic dual-number
 controller, and --check compares it with a fresh generation (exit 1 if they differ).
 """
 import argparse
