@@ -2,8 +2,10 @@
 // → trace rows.
 #include "backstep/sim/ehss_simulation.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -14,6 +16,7 @@
 #include "backstep/lyapunov.hpp"
 #include "backstep/reference.hpp"
 #include "backstep/sim/closed_loop.hpp"
+#include "backstep/sim/metrics.hpp"
 #include "backstep/tuning_controller.hpp"
 
 namespace backstep::sim {
@@ -41,6 +44,14 @@ void validate(const EhssScenario& s) {
     throw std::invalid_argument("gamma must be >= 0 and finite");
   s.plant_parameters.validate();
   s.controller_nominal.validate();
+  if (s.controller_kind == EhssControllerKind::pid) {
+    const PidGains& g = s.pid;
+    for (double value : {g.kp_m_per_m, g.ki_m_per_m_s, g.kd_m_s_per_m})
+      if (!(value >= 0.0) || !std::isfinite(value))
+        throw std::invalid_argument("PID gains must be >= 0 and finite");
+    if (!(g.spool_limit_m > 0.0) || !std::isfinite(g.spool_limit_m))
+      throw std::invalid_argument("PID spool limit must be positive and finite");
+  }
   s.simulation.validate();
 }
 
@@ -61,10 +72,7 @@ GenericController::Gains make_gains(const EhssScenario& s, const ControllerModel
   return gains;
 }
 
-template <class Controller>
-EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
-                       const ControllerModel& model, const GenericController& generic,
-                       TraceSink& sink) {
+ehss::Plant make_plant(const EhssScenario& s) {
   ehss::PlantOptions options = s.plant == EhssPlantKind::matched ? ehss::PlantOptions::matched()
                                                                  : ehss::PlantOptions::real();
   if (s.plant == EhssPlantKind::real) {
@@ -72,7 +80,38 @@ EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
     options.viscous_friction_n_s_per_m = s.viscous_friction_n_s_per_m;
     options.coulomb_friction_n = s.coulomb_friction_n;
   }
-  const ehss::Plant plant(s.plant_parameters, options);
+  return ehss::Plant(s.plant_parameters, options);
+}
+
+TrackingMetrics make_metrics(const EhssScenario& s) {
+  return TrackingMetrics(s.reference_case == EhssCase::step
+                             ? 0.02 * kStepHeight_m
+                             : std::numeric_limits<double>::quiet_NaN());
+}
+
+void finish_metrics(const TrackingMetrics& metrics, EhssRunResult& result) {
+  result.max_abs_error_m = metrics.max_abs();
+  result.rms_error_m = metrics.rms();
+  result.final_abs_error_m = metrics.final_abs();
+  result.settling_time_s = metrics.settling_time();
+}
+
+// Throws naming the first non-finite value of a row: no NaN reaches a trace.
+void check_finite(const std::vector<double>& row, const std::vector<std::string>& columns, double t) {
+  for (std::size_t i = 0; i < row.size(); ++i) {
+    if (!std::isfinite(row[i])) {
+      std::ostringstream message;
+      message << "non-finite " << columns[i] << " at t = " << t << " s";
+      throw std::runtime_error(message.str());
+    }
+  }
+}
+
+template <class Controller>
+EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
+                       const ControllerModel& model, const GenericController& generic,
+                       TraceSink& sink) {
+  const ehss::Plant plant = make_plant(s);
   auto plant_field = [plant, model](const ControllerModel::State& x, double u_model) {
     const ehss::PhysicalState derivative =
         plant.derivative(model.to_physical(x), model.spool_command_m(u_model));
@@ -92,8 +131,8 @@ EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
   const std::vector<std::string> columns = ehss_trace_columns();
   sink.header(columns);
   EhssRunResult result;
+  TrackingMetrics metrics = make_metrics(s);
   std::vector<double> row(columns.size());
-  double sum_squared_error = 0.0;
   typename Controller::Output out;
   const double length = model.scaling().length_m;
 
@@ -116,18 +155,10 @@ EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
     row[k++] = state.dissipation_integral;
     for (int j = 0; j < Controller::q; ++j) row[k++] = state.theta_hat(j);
     for (int j = 0; j < Controller::r; ++j) row[k++] = state.rho_hat(j);
-    for (std::size_t i = 0; i < row.size(); ++i) {
-      if (!std::isfinite(row[i])) {
-        std::ostringstream message;
-        message << "non-finite " << columns[i] << " at t = " << t << " s";
-        throw std::runtime_error(message.str());
-      }
-    }
+    check_finite(row, columns, t);
     sink.row(row);
     ++result.rows;
-    sum_squared_error += error * error;
-    result.max_abs_error_m = std::max(result.max_abs_error_m, std::abs(error));
-    result.final_abs_error_m = std::abs(error);
+    metrics.add(t, error);
     result.peak_abs_u_m = std::max(result.peak_abs_u_m, std::abs(row[7]));
     result.peak_abs_load_pressure_pa = std::max(result.peak_abs_load_pressure_pa, std::abs(x(2)));
   };
@@ -136,11 +167,106 @@ EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
   result.outcome = simulate(loop, y0, s.simulation, write_row);
   result.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  result.rms_error_m = result.rows > 0 ? std::sqrt(sum_squared_error / result.rows) : 0.0;
+  finish_metrics(metrics, result);
+  return result;
+}
+
+// The PID baseline's closed loop: y = [x̄ (5, the model's per-unit coordinates) | ∫e dt / L].
+class PidLoop {
+ public:
+  static constexpr int kStates = 6;
+  using Vector = Eigen::Matrix<double, kStates, 1>;
+
+  PidLoop(ehss::Plant plant, ControllerModel model, AnyReference reference, PidGains gains)
+      : plant_(std::move(plant)), model_(std::move(model)), reference_(std::move(reference)),
+        gains_(gains) {}
+
+  /// Spool command (m) and the error terms, at the plant state x (SI).
+  struct Command {
+    double u_m, error_m, error_rate_m_s;
+  };
+  template <class Y>
+  Command command(double t, const ehss::PhysicalState& x, const Y& y) const {
+    const double length = model_.scaling().length_m;
+    const auto reference = reference_derivatives<1>(reference_, t);
+    const double error = reference[0] * length - x(0);
+    const double error_rate = reference[1] * length - x(1);
+    const double integral = y(5) * length;
+    const double u = gains_.kp_m_per_m * error + gains_.ki_m_per_m_s * integral +
+                     gains_.kd_m_s_per_m * error_rate;
+    return {std::clamp(u, -gains_.spool_limit_m, gains_.spool_limit_m), error, error_rate};
+  }
+
+  template <class Y, class Ydot>
+  bool rhs(double t, const Y& y, Ydot& ydot) const {
+    const ehss::PhysicalState x = model_.to_physical(y.template head<5>());
+    const Command c = command(t, x, y);
+    ydot.template head<5>() = model_.to_model(plant_.derivative(x, c.u_m));
+    ydot(5) = c.error_m / model_.scaling().length_m;
+    return true;
+  }
+  const std::string& last_domain_error() const { return no_error_; }
+  const ControllerModel& model() const { return model_; }
+
+ private:
+  ehss::Plant plant_;
+  ControllerModel model_;
+  AnyReference reference_;
+  PidGains gains_;
+  std::string no_error_;
+};
+
+EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
+                      const AnyReference& reference, TraceSink& sink) {
+  const PidLoop loop(make_plant(s), model, reference, s.pid);
+  const std::vector<std::string> columns = ehss_pid_trace_columns();
+  sink.header(columns);
+  EhssRunResult result;
+  TrackingMetrics metrics = make_metrics(s);
+  std::vector<double> row(columns.size());
+  auto write_row = [&](double t, const PidLoop::Vector& y) {
+    const ehss::PhysicalState x = model.to_physical(y.head<5>());
+    const PidLoop::Command c = loop.command(t, x, y);
+    std::size_t k = 0;
+    row[k++] = t;
+    row[k++] = x(0) + c.error_m;  // y_r
+    for (int i = 0; i < 5; ++i) row[k++] = x(i);
+    row[k++] = c.u_m;
+    row[k++] = -c.error_m;  // e = x_L - y_r, as in the adaptive traces
+    row[k++] = y(5) * model.scaling().length_m;
+    check_finite(row, columns, t);
+    sink.row(row);
+    ++result.rows;
+    metrics.add(t, -c.error_m);
+    result.peak_abs_u_m = std::max(result.peak_abs_u_m, std::abs(c.u_m));
+    result.peak_abs_load_pressure_pa = std::max(result.peak_abs_load_pressure_pa, std::abs(x(2)));
+  };
+  PidLoop::Vector y0 = PidLoop::Vector::Zero();
+  const auto started = std::chrono::steady_clock::now();
+  result.outcome = simulate(loop, y0, s.simulation, write_row);
+  result.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  finish_metrics(metrics, result);
   return result;
 }
 
 }  // namespace
+
+PidGains PidGains::tuned_for(const ehss::PhysicalParameters& nominal) {
+  const double velocity_gain = nominal.flow_gain_m2_per_s_sqrt_pa *
+                               std::sqrt(nominal.supply_pressure_pa) / nominal.ram_area_m2;
+  const double crossover_rad_s = 60.0;
+  PidGains gains;
+  gains.kp_m_per_m = crossover_rad_s / velocity_gain;
+  gains.ki_m_per_m_s = gains.kp_m_per_m * crossover_rad_s / 10.0;
+  gains.kd_m_s_per_m = 0.0;
+  gains.spool_limit_m = 5e-3;
+  return gains;
+}
+
+std::vector<std::string> ehss_pid_trace_columns() {
+  return {"t", "y_r", "x_L", "v_L", "P_L", "x_v", "v_v", "u", "e", "e_integral"};
+}
 
 EhssScenario EhssScenario::defaults(EhssCase reference_case) { return make_defaults(reference_case); }
 
@@ -154,6 +280,7 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   validate(s);
   const ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const AnyReference reference = model_reference(s.reference_case, model.scaling().length_m);
+  if (s.controller_kind == EhssControllerKind::pid) return run_pid(s, model, reference, sink);
   const GenericController::Gains gains = make_gains(s, model.nominal_parameters());
   const GenericController generic(model, reference, gains);
   if (s.controller == ControllerPath::dual_numbers)

@@ -4,23 +4,12 @@
 #include <array>
 #include <cmath>
 
+#include "backstep/examples/thesis_example_266.hpp"
+
 namespace backstep::test {
 
 /// Thesis example (2.66): ẋ1 = x2 + a1 x1², ẋ2 = u + a2 x2; θ = [a1, a2].
-struct ThesisExample {
-  static constexpr int n = 2;
-  static constexpr int p = 2;
-  static constexpr std::array<int, n> coefficient_sign{0, 0};
-  template <class S>
-  S beta(int /*i*/, const std::array<S, n>& /*x*/) const {
-    return S(1.0);
-  }
-  template <class S>
-  std::array<S, p> phi(int i, const std::array<S, n>& x) const {
-    if (i == 0) return {x[0] * x[0], S(0.0)};
-    return {S(0.0), x[1]};
-  }
-};
+using ThesisExample = examples::ThesisExample266;
 
 /// EHSS-shaped 5th-order plant: unknown b3 and b5 (positive), β3 = √(Ps − k x3).
 ///   ẋ1 = x2,  ẋ2 = x3 + θ1 x1² + θ2 x2²,  ẋ3 = b3 β3 x4 + θ3 x2 + θ4 x3,

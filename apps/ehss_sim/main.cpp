@@ -10,12 +10,16 @@
 #include <optional>
 #include <iostream>
 #include <sstream>
+#include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "backstep/sim/ehss_simulation.hpp"
+#include "backstep/sim/ehss_study.hpp"
+#include "backstep/sim/example_266.hpp"
 #include "backstep/sim/trace.hpp"
 
 namespace {
@@ -85,6 +89,59 @@ struct Options {
   std::string out;
 };
 
+struct StudyCommand {
+  std::string out;
+  int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int draws = 100;
+  std::uint64_t seed = 20261213;
+};
+
+// `ehss_sim study`: every run of the design study, the baselines, the robustness draws and
+// example (2.66); traces and tables in the output folder.
+int run_study(const StudyCommand& command) {
+  namespace fs = std::filesystem;
+  const fs::path dir(command.out);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    std::cerr << "ehss_sim: error: --out: cannot create folder '" << dir.string() << "'\n";
+    return kExitBadInput;
+  }
+  auto progress = [](int done, int total, double elapsed, const std::string& name) {
+    const double remaining = elapsed / done * (total - done);
+    std::fprintf(stderr, "\r[%d/%d] %-40s elapsed %5.0f s, about %4.0f s left", done, total,
+                 name.c_str(), elapsed, remaining);
+    if (done == total) std::fputc('\n', stderr);
+  };
+  using namespace backstep::sim;
+  std::fprintf(stderr, "ehss_sim study: design runs\n");
+  const std::vector<StudyRunResult> design = run_study_runs(design_study_runs(), dir, command.jobs, progress);
+  write_summary_csv(design, dir / "summary.csv");
+  write_summary_markdown(design, dir / "summary.md");
+  std::vector<StudyRunResult> robustness;
+  if (command.draws > 0) {
+    std::fprintf(stderr, "ehss_sim study: robustness, %d plants within ±20 %% of Table 4.2\n", command.draws);
+    robustness = run_study_runs(robustness_runs(command.draws, command.seed, 0.2), dir, command.jobs, progress);
+    write_summary_csv(robustness, dir / "robustness.csv");
+    write_robustness_markdown(robustness, dir / "robustness.md");
+  }
+  CsvTraceFile example(dir / "example266.csv");
+  const SimulationOutcome outcome = run_example_266(20.0, example);
+  if (outcome.completed) example.commit(); else example.keep_as_partial(outcome.failure);
+
+  int failed = 0;
+  for (const auto& r : design)
+    if (!r.ok()) {
+      ++failed;
+      std::cerr << "ehss_sim study: run " << r.run.name << " failed: " << r.error << "\n";
+    }
+  int robustness_failed = 0;
+  for (const auto& r : robustness) robustness_failed += r.ok() ? 0 : 1;
+  std::fprintf(stderr, "ehss_sim study: %zu design runs (%d failed), %zu robustness runs (%d failed) -> %s\n",
+               design.size(), failed, robustness.size(), robustness_failed, dir.string().c_str());
+  return failed == 0 && outcome.completed ? 0 : kExitSimulationFailed;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -111,10 +168,20 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv)");
 
+  StudyCommand study;
+  CLI::App* study_app = app.add_subcommand(
+      "study", "Run the design-parameter study (c, γ), the baselines (PID, non-adaptive), the "
+               "robustness study and example (2.66); traces, summary.csv/.md in --out");
+  study_app->add_option("--out", study.out, "Output folder (created if missing)")->required();
+  study_app->add_option("--jobs", study.jobs, "Parallel runs")->check(CLI::PositiveNumber)->capture_default_str();
+  study_app->add_option("--draws", study.draws, "Robustness draws (0: none)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  study_app->add_option("--seed", study.seed, "Seed of the robustness draws")->capture_default_str();
+
   EhssScenario scenario;
   std::vector<double> gains;
   try {
     app.parse(argc, argv);
+    if (*study_app) return run_study(study);
     gains = parse_gains(o.gains);
     scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
     if (o.duration_s > 0.0) scenario.simulation.duration_s = o.duration_s;

@@ -15,12 +15,31 @@
 namespace backstep::sim {
 
 enum class EhssCase { step, sine };
+/// The adaptive tuning-function controller (γ = 0: non-adaptive backstepping on the nominal
+/// model) or the PID baseline.
+enum class EhssControllerKind { tuning_functions, pid };
 enum class EhssPlantKind { real, matched };
 /// Which implementation of the same law runs the loop.
 enum class ControllerPath { closed_form, dual_numbers };
 
+/// A PID position loop on the spool command, u = sat(Kp e + Ki ∫e + Kd ė), e = y_r - x_L,
+/// with the command limited to ±spool_limit_m as a real valve driver would.
+struct PidGains {
+  double kp_m_per_m = 0.0;
+  double ki_m_per_m_s = 0.0;
+  double kd_m_s_per_m = 0.0;
+  double spool_limit_m = 0.0;
+  /// Tuned from the nominal valve-to-velocity gain K_v = C* √P_s / S* (m/s per m of spool):
+  /// crossover ω_c = Kp K_v = 60 rad/s (a quarter of the valve's 255 rad/s, far below the
+  /// ≈1840 rad/s hydraulic mode), integral corner at ω_c/10, no derivative action (the
+  /// hydraulic mode would amplify it), spool limited to ±5 mm.
+  static PidGains tuned_for(const ehss::PhysicalParameters& nominal);
+};
+
 struct EhssScenario {
   EhssCase reference_case = EhssCase::step;
+  EhssControllerKind controller_kind = EhssControllerKind::tuning_functions;
+  PidGains pid = PidGains::tuned_for(ehss::PhysicalParameters::thesis_table_4_2().nominal());
   std::array<double, 5> c{100.0, 100.0, 50.0, 50.0, 50.0};
   /// Adaptation rate: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom². γ = 0: no adaptation.
   double gamma = 1.0;
@@ -58,10 +77,13 @@ struct EhssRunResult {
   double final_abs_error_m = 0.0;
   double peak_abs_u_m = 0.0;
   double peak_abs_load_pressure_pa = 0.0;
+  double settling_time_s = 0.0;  // last time |e| > 2 % of the step; NaN for the sine
 };
 
 /// The trace's columns (SI units; z in the controller's per-unit coordinates).
 std::vector<std::string> ehss_trace_columns();
+/// The PID baseline's trace columns: t, y_r, x_L, v_L, P_L, x_v, v_v, u, e, e_integral.
+std::vector<std::string> ehss_pid_trace_columns();
 
 /// Runs the scenario, writing the header and one row per output time to `sink`. Throws
 /// std::invalid_argument for a bad scenario (before writing anything); a failing simulation

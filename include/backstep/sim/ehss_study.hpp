@@ -1,0 +1,61 @@
+// The thesis' design studies (section 4.5.1) on our design, with baselines and a robustness
+// study: a list of EHSS runs executed in parallel, each trace kept, one summary table.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "backstep/sim/ehss_simulation.hpp"
+
+namespace backstep::sim {
+
+struct StudyRun {
+  std::string name;        // file stem of its trace, unique
+  std::string group;       // "gains", "adaptation", "thesis", "baseline", "robustness"
+  std::string controller;  // "adaptive", "non-adaptive", "pid"
+  std::string gains;       // "10" for c_i = 10, or "100,100,50,50,50"
+  EhssScenario scenario;
+  bool keep_trace = true;
+  int draw = -1;           // robustness draw index, -1 otherwise
+};
+
+struct StudyRunResult {
+  StudyRun run;
+  EhssRunResult result;
+  std::string error;  // set when the run failed or could not start
+  bool ok() const { return error.empty() && result.outcome.completed; }
+};
+
+struct StudyOptions {
+  std::filesystem::path out_dir;
+  int jobs = 1;
+  int robustness_draws = 100;
+  std::uint64_t seed = 20261213;
+  double parameter_spread = 0.2;  // each physical parameter within ±20 % of Table 4.2
+};
+
+/// The design-parameter runs: for the step and the sine, c_i = c ∈ {1, 10, 100} at γ = 1,
+/// γ ∈ {0.1, 0.5, 1} at c_i = 10 (γ = 1, c = 10 is one run), the thesis' gains, and the
+/// baselines (non-adaptive backstepping γ = 0 with the thesis' gains, PID).
+std::vector<StudyRun> design_study_runs();
+/// `draws` plants with every physical parameter uniform within ±spread of Table 4.2, for the
+/// adaptive controller and both baselines, step and sine; reproducible from `seed`.
+std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spread);
+
+/// Runs everything on `jobs` threads; progress(done, total, elapsed_s, name) after each run.
+std::vector<StudyRunResult> run_study_runs(
+    const std::vector<StudyRun>& runs, const std::filesystem::path& out_dir, int jobs,
+    const std::function<void(int, int, double, const std::string&)>& progress);
+
+/// The summary table: one row per run, failures included with their reason.
+void write_summary_csv(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
+void write_summary_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
+/// max |e| over the robustness draws per case and controller: median, 95th percentile, worst,
+/// failures.
+void write_robustness_markdown(const std::vector<StudyRunResult>& results,
+                               const std::filesystem::path& path);
+
+}  // namespace backstep::sim

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The benchmarks: installs what they need (Google Benchmark, CasADi for the generated peer),
+# builds backstep_bench in build-bench/ (Release), runs it and prints a Markdown summary.
+# Results: results/benchmarks.json (Google Benchmark JSON) and results/benchmarks.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install-deps.sh --bench
+cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake --build build-bench -j "$(nproc)" --target backstep_bench
+mkdir -p results
+# Microbenchmarks: medians of 5 repetitions; the simulations set their own (fewer) repetitions.
+./build-bench/bench/backstep_bench \
+  --benchmark_out=results/benchmarks.json --benchmark_out_format=json \
+  --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+python3 bench/summarize.py results/benchmarks.json | tee results/benchmarks.md

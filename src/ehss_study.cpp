@@ -1,0 +1,244 @@
+#include "backstep/sim/ehss_study.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "backstep/sim/metrics.hpp"
+#include "backstep/sim/trace.hpp"
+
+namespace backstep::sim {
+namespace {
+
+const char* case_name(EhssCase c) { return c == EhssCase::step ? "step" : "sine"; }
+
+std::string format_number(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", value);
+  return text;
+}
+
+StudyRun make_run(EhssCase reference_case, const std::string& group, const std::string& controller,
+                  const std::array<double, 5>& c, double gamma, const std::string& suffix = "") {
+  StudyRun run;
+  run.group = group;
+  run.controller = controller;
+  run.scenario = EhssScenario::defaults(reference_case);
+  run.scenario.c = c;
+  run.scenario.gamma = gamma;
+  if (controller == "pid") run.scenario.controller_kind = EhssControllerKind::pid;
+  const bool uniform = c[0] == c[1] && c[1] == c[2] && c[2] == c[3] && c[3] == c[4];
+  run.gains = uniform ? format_number(c[0]) : "100,100,50,50,50";
+  std::string name = std::string(case_name(reference_case)) + "_" + controller;
+  if (controller != "pid") name += "_c" + (uniform ? format_number(c[0]) : std::string("thesis"));
+  if (controller == "adaptive") name += "_gamma" + format_number(gamma);
+  run.name = name + suffix;
+  if (controller == "pid") run.gains = "";
+  return run;
+}
+
+constexpr std::array<double, 5> kThesisGains{100, 100, 50, 50, 50};
+std::array<double, 5> uniform_gains(double c) { return {c, c, c, c, c}; }
+
+// Every physical parameter of Table 4.2 scaled by its own factor in [1 - spread, 1 + spread].
+ehss::PhysicalParameters perturbed(std::mt19937_64& rng, double spread) {
+  std::uniform_real_distribution<double> factor(1.0 - spread, 1.0 + spread);
+  ehss::PhysicalParameters p = ehss::PhysicalParameters::thesis_table_4_2();
+  for (double* value : {&p.ram_area_m2, &p.total_volume_m3, &p.bulk_modulus_pa, &p.leakage_m3_per_s_pa,
+                        &p.flow_gain_m2_per_s_sqrt_pa, &p.supply_pressure_pa, &p.mass_kg,
+                        &p.valve_frequency_rad_s, &p.valve_damping, &p.friction_position_n_per_m2,
+                        &p.friction_velocity_n_s2_per_m2})
+    *value *= factor(rng);
+  return p;
+}
+
+// A sink for runs whose trace is not kept.
+class DiscardTrace final : public TraceSink {
+ public:
+  void header(const std::vector<std::string>&) override {}
+  void row(const std::vector<double>&) override {}
+};
+
+StudyRunResult execute(const StudyRun& run, const std::filesystem::path& out_dir) {
+  StudyRunResult r;
+  r.run = run;
+  try {
+    if (!run.keep_trace) {
+      DiscardTrace sink;
+      r.result = run_ehss_simulation(run.scenario, sink);
+    } else {
+      CsvTraceFile file(out_dir / (run.name + ".csv"));
+      r.result = run_ehss_simulation(run.scenario, file);
+      if (r.result.outcome.completed) {
+        file.commit();
+      } else {
+        file.keep_as_partial(r.result.outcome.failure);
+      }
+    }
+    if (!r.result.outcome.completed) r.error = r.result.outcome.failure;
+  } catch (const std::exception& e) {
+    r.error = e.what();
+  }
+  return r;
+}
+
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\n") == std::string::npos) return text;
+  std::string quoted = "\"";
+  for (char ch : text) {
+    if (ch == '"') quoted += '"';
+    quoted += ch == '\n' ? ' ' : ch;
+  }
+  return quoted + "\"";
+}
+
+std::string metric(const StudyRunResult& r, double value) {
+  if (!r.ok() || std::isnan(value)) return "";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.4g", value);
+  return text;
+}
+
+}  // namespace
+
+std::vector<StudyRun> design_study_runs() {
+  std::vector<StudyRun> runs;
+  for (EhssCase c : {EhssCase::step, EhssCase::sine}) {
+    for (double gain : {1.0, 10.0, 100.0}) runs.push_back(make_run(c, "gains", "adaptive", uniform_gains(gain), 1.0));
+    for (double gamma : {0.1, 0.5}) runs.push_back(make_run(c, "adaptation", "adaptive", uniform_gains(10.0), gamma));
+    runs.push_back(make_run(c, "thesis", "adaptive", kThesisGains, 1.0));
+    runs.push_back(make_run(c, "baseline", "non-adaptive", kThesisGains, 0.0));
+    runs.push_back(make_run(c, "baseline", "pid", kThesisGains, 0.0));
+  }
+  return runs;
+}
+
+std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spread) {
+  std::vector<StudyRun> runs;
+  for (int draw = 0; draw < draws; ++draw) {
+    // One engine per draw: the same plants whatever the number of threads.
+    std::mt19937_64 rng(seed + static_cast<std::uint64_t>(draw));
+    const ehss::PhysicalParameters plant = perturbed(rng, spread);
+    char suffix[32];
+    std::snprintf(suffix, sizeof suffix, "_draw%03d", draw);
+    for (EhssCase c : {EhssCase::step, EhssCase::sine}) {
+      for (const char* controller : {"adaptive", "non-adaptive", "pid"}) {
+        const double gamma = std::string(controller) == "adaptive" ? 1.0 : 0.0;
+        StudyRun run = make_run(c, "robustness", controller, kThesisGains, gamma, suffix);
+        run.scenario.plant_parameters = plant;
+        run.keep_trace = false;
+        run.draw = draw;
+        runs.push_back(run);
+      }
+    }
+  }
+  return runs;
+}
+
+std::vector<StudyRunResult> run_study_runs(
+    const std::vector<StudyRun>& runs, const std::filesystem::path& out_dir, int jobs,
+    const std::function<void(int, int, double, const std::string&)>& progress) {
+  std::vector<StudyRunResult> results(runs.size());
+  std::atomic<std::size_t> next{0};
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  const auto started = std::chrono::steady_clock::now();
+  auto worker = [&] {
+    for (std::size_t i = next++; i < runs.size(); i = next++) {
+      results[i] = execute(runs[i], out_dir);
+      const int finished = ++done;
+      const double elapsed =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      if (progress) progress(finished, static_cast<int>(runs.size()), elapsed, runs[i].name);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int j = 0; j < std::max(1, jobs); ++j) threads.emplace_back(worker);
+  for (auto& thread : threads) thread.join();
+  return results;
+}
+
+void write_summary_csv(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error("cannot write " + path.string());
+  out << "case,controller,c,gamma,max_abs_e,rms_e,final_abs_e,settling_time,peak_abs_u,peak_abs_PL,"
+         "steps,wall_s,group,run,status,failure\n";
+  for (const StudyRunResult& r : results) {
+    const EhssScenario& s = r.run.scenario;
+    const bool pid = r.run.controller == "pid";
+    out << case_name(s.reference_case) << ',' << r.run.controller << ',' << csv_field(r.run.gains) << ','
+        << (pid ? "" : format_number(s.gamma)) << ',' << metric(r, r.result.max_abs_error_m) << ','
+        << metric(r, r.result.rms_error_m) << ',' << metric(r, r.result.final_abs_error_m) << ','
+        << metric(r, s.reference_case == EhssCase::step ? r.result.settling_time_s : NAN) << ','
+        << metric(r, r.result.peak_abs_u_m) << ',' << metric(r, r.result.peak_abs_load_pressure_pa) << ','
+        << r.result.outcome.statistics.steps << ',' << metric(r, r.result.wall_time_s) << ','
+        << r.run.group << ',' << r.run.name << ',' << (r.ok() ? "ok" : "failed") << ','
+        << csv_field(r.error) << '\n';
+  }
+}
+
+void write_summary_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error("cannot write " + path.string());
+  out << "| case | controller | c | γ | max \\|e\\| (m) | RMS e (m) | \\|e(end)\\| (m) | settling (s) "
+         "| peak \\|u\\| (m) | peak \\|P_L\\| (Pa) | steps | wall (s) |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const StudyRunResult& r : results) {
+    const EhssScenario& s = r.run.scenario;
+    const bool pid = r.run.controller == "pid";
+    out << "| " << case_name(s.reference_case) << " | " << r.run.controller << " | " << r.run.gains << " | "
+        << (pid ? "" : format_number(s.gamma)) << " | ";
+    if (!r.ok()) {
+      out << "failed: " << r.error.substr(0, 80) << " | | | | | | | |\n";
+      continue;
+    }
+    out << metric(r, r.result.max_abs_error_m) << " | " << metric(r, r.result.rms_error_m) << " | "
+        << metric(r, r.result.final_abs_error_m) << " | "
+        << (s.reference_case == EhssCase::step ? metric(r, r.result.settling_time_s) : "") << " | "
+        << metric(r, r.result.peak_abs_u_m) << " | " << metric(r, r.result.peak_abs_load_pressure_pa)
+        << " | " << r.result.outcome.statistics.steps << " | " << metric(r, r.result.wall_time_s) << " |\n";
+  }
+}
+
+void write_robustness_markdown(const std::vector<StudyRunResult>& results,
+                               const std::filesystem::path& path) {
+  std::map<std::pair<std::string, std::string>, std::vector<double>> max_errors;
+  std::map<std::pair<std::string, std::string>, int> failures, draws;
+  for (const StudyRunResult& r : results) {
+    if (r.run.group != "robustness") continue;
+    const auto key = std::make_pair(std::string(case_name(r.run.scenario.reference_case)), r.run.controller);
+    ++draws[key];
+    if (r.ok()) {
+      max_errors[key].push_back(r.result.max_abs_error_m);
+    } else {
+      ++failures[key];
+    }
+  }
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error("cannot write " + path.string());
+  out << "| case | controller | draws | median max \\|e\\| (m) | 95th percentile (m) | worst (m) | failures |\n"
+         "|---|---|---|---|---|---|---|\n";
+  for (const auto& [key, count] : draws) {
+    const std::vector<double>& values = max_errors[key];
+    auto number = [](double v) {
+      char text[32];
+      std::snprintf(text, sizeof text, "%.3g", v);
+      return std::string(text);
+    };
+    out << "| " << key.first << " | " << key.second << " | " << count << " | "
+        << (values.empty() ? "" : number(quantile(values, 0.5))) << " | "
+        << (values.empty() ? "" : number(quantile(values, 0.95))) << " | "
+        << (values.empty() ? "" : number(quantile(values, 1.0))) << " | " << failures[key] << " |\n";
+  }
+}
+
+}  // namespace backstep::sim

@@ -1,0 +1,82 @@
+// The study's run list, its reproducible robustness draws and its summary table.
+#include "backstep/sim/ehss_study.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace backstep::sim {
+namespace {
+
+TEST(EhssStudy, ListsEveryDesignRunOnceWithUniqueNames) {
+  const auto runs = design_study_runs();
+  EXPECT_EQ(runs.size(), 16u);  // per case: c ∈ {1,10,100}, γ ∈ {0.1,0.5}, thesis, 2 baselines
+  std::set<std::string> names;
+  for (const auto& run : runs) names.insert(run.name);
+  EXPECT_EQ(names.size(), runs.size());
+  for (const char* name : {"step_adaptive_c1_gamma1", "step_adaptive_c10_gamma0.1", "sine_adaptive_c100_gamma1",
+                           "step_adaptive_cthesis_gamma1", "sine_non-adaptive_cthesis", "step_pid"})
+    EXPECT_EQ(names.count(name), 1u) << name;
+}
+
+TEST(EhssStudy, RobustnessDrawsAreReproducibleAndWithinTheSpread) {
+  const auto a = robustness_runs(5, 7, 0.2);
+  const auto b = robustness_runs(5, 7, 0.2);
+  const auto c = robustness_runs(5, 8, 0.2);
+  ASSERT_EQ(a.size(), 30u);  // 5 draws × 2 cases × 3 controllers
+  const auto table = ehss::PhysicalParameters::thesis_table_4_2();
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].scenario.plant_parameters.mass_kg, b[i].scenario.plant_parameters.mass_kg);
+    const double ratio = a[i].scenario.plant_parameters.bulk_modulus_pa / table.bulk_modulus_pa;
+    EXPECT_GE(ratio, 0.8);
+    EXPECT_LE(ratio, 1.2);
+    EXPECT_FALSE(a[i].keep_trace);
+  }
+  EXPECT_NE(a[0].scenario.plant_parameters.mass_kg, c[0].scenario.plant_parameters.mass_kg);
+  // The controller's nominal model stays the thesis' "*" set.
+  EXPECT_EQ(a[0].scenario.controller_nominal.mass_kg, table.nominal().mass_kg);
+}
+
+TEST(EhssStudy, SummaryHasTheDocumentedColumnsAndAFailedRowSaysWhy) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "ehss_study_test";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::vector<StudyRun> runs;
+  StudyRun good;
+  good.name = "short_pid";
+  good.controller = "pid";
+  good.scenario = EhssScenario::defaults(EhssCase::step);
+  good.scenario.controller_kind = EhssControllerKind::pid;
+  good.scenario.simulation.duration_s = 0.05;
+  runs.push_back(good);
+  StudyRun bad = good;
+  bad.name = "starved";
+  bad.controller = "adaptive";
+  bad.scenario.controller_kind = EhssControllerKind::tuning_functions;
+  bad.scenario.simulation.cvode.max_steps_per_output = 5;
+  runs.push_back(bad);
+  int calls = 0;
+  const auto results = run_study_runs(runs, dir, 2, [&](int, int, double, const std::string&) { ++calls; });
+  EXPECT_EQ(calls, 2);
+  write_summary_csv(results, dir / "summary.csv");
+  std::ifstream in(dir / "summary.csv");
+  std::string header, first, second;
+  std::getline(in, header);
+  std::getline(in, first);
+  std::getline(in, second);
+  EXPECT_EQ(header.rfind("case,controller,c,gamma,max_abs_e,rms_e,final_abs_e,settling_time,peak_abs_u,"
+                         "peak_abs_PL,steps,wall_s", 0), 0u) << header;
+  EXPECT_NE(first.find(",ok,"), std::string::npos) << first;
+  EXPECT_NE(second.find(",failed,"), std::string::npos) << second;
+  EXPECT_NE(second.find("t = "), std::string::npos) << second;
+  EXPECT_TRUE(fs::exists(dir / "short_pid.csv"));
+  EXPECT_TRUE(fs::exists(dir / "starved.partial.csv"));
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace backstep::sim
