@@ -89,7 +89,15 @@ TrackingMetrics make_metrics(const EhssScenario& s) {
                              : std::numeric_limits<double>::quiet_NaN());
 }
 
-void finish_metrics(const TrackingMetrics& metrics, EhssRunResult& result) {
+// Runs the loop (rows to `write_row`, which feeds `metrics`) and completes `result`.
+template <class Loop, class WriteRow>
+void simulate_into(EhssRunResult& result, const TrackingMetrics& metrics, const Loop& loop,
+                   const typename Loop::Vector& y0, const SimulationOptions& options,
+                   WriteRow& write_row) {
+  const auto started = std::chrono::steady_clock::now();
+  result.outcome = simulate(loop, y0, options, write_row);
+  result.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   result.max_abs_error_m = metrics.max_abs();
   result.rms_error_m = metrics.rms();
   result.final_abs_error_m = metrics.final_abs();
@@ -163,11 +171,7 @@ EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
     result.peak_abs_load_pressure_pa = std::max(result.peak_abs_load_pressure_pa, std::abs(x(2)));
   };
 
-  const auto started = std::chrono::steady_clock::now();
-  result.outcome = simulate(loop, y0, s.simulation, write_row);
-  result.wall_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  finish_metrics(metrics, result);
+  simulate_into(result, metrics, loop, y0, s.simulation, write_row);
   return result;
 }
 
@@ -241,12 +245,8 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
     result.peak_abs_u_m = std::max(result.peak_abs_u_m, std::abs(c.u_m));
     result.peak_abs_load_pressure_pa = std::max(result.peak_abs_load_pressure_pa, std::abs(x(2)));
   };
-  PidLoop::Vector y0 = PidLoop::Vector::Zero();
-  const auto started = std::chrono::steady_clock::now();
-  result.outcome = simulate(loop, y0, s.simulation, write_row);
-  result.wall_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  finish_metrics(metrics, result);
+  const PidLoop::Vector y0 = PidLoop::Vector::Zero();
+  simulate_into(result, metrics, loop, y0, s.simulation, write_row);
   return result;
 }
 

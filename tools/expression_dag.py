@@ -184,6 +184,35 @@ def sqrt(a):
     return _make("sqrt", (a,), None, a.variables)
 
 
+def _children(node):
+    if node.kind == "add":
+        return [t for _, t in node.args]
+    if node.kind == "mul":
+        return [f for f, _ in node.args]
+    if node.kind == "sqrt":
+        return [node.args[0]]
+    return []
+
+
+def topological_order(roots, keep=lambda node: True):
+    """Nodes reachable from `roots` (through nodes satisfying keep), children first."""
+    order, seen = [], set()
+    stack = [(root, False) for root in reversed(roots)]
+    while stack:  # iterative depth-first search: the law's DAG is deep
+        node, expanded = stack.pop()
+        if expanded:
+            order.append(node)
+            continue
+        if node.id in seen or not keep(node):
+            continue
+        seen.add(node.id)
+        stack.append((node, True))
+        for child in reversed(_children(node)):
+            if child.id not in seen:
+                stack.append((child, False))
+    return order
+
+
 # ---- differentiation ----
 _derivatives = {}
 
@@ -240,24 +269,7 @@ def emit(outputs, names, constant_variables=(), constant_array="k"):
     constant_lines into constant_array[i], read from there by lines.
     Returns (lines, constant_lines, number of operations in lines)."""
     constant_ids = frozenset(v.id for v in constant_variables)
-    order, seen = [], set()
-
-    def visit(node):
-        if node.id in seen:
-            return
-        seen.add(node.id)
-        if node.kind == "add":
-            for _, t in node.args:
-                visit(t)
-        elif node.kind == "mul":
-            for f, _ in node.args:
-                visit(f)
-        elif node.kind == "sqrt":
-            visit(node.args[0])
-        order.append(node)
-
-    for _, node in outputs:
-        visit(node)
+    order = topological_order([node for _, node in outputs])
 
     text = {}
     operations = [0]
@@ -390,23 +402,7 @@ def gradient(root, variables):
     """[∂root/∂v for v in variables] by reverse mode (adjoints) over the DAG."""
     root = _wrap(root)
     wanted = frozenset(v.id for v in variables)
-    order, seen = [], set()
-
-    def visit(node):
-        if node.id in seen or not (node.variables & wanted):
-            return
-        seen.add(node.id)
-        if node.kind == "add":
-            for _, t in node.args:
-                visit(t)
-        elif node.kind == "mul":
-            for f, _ in node.args:
-                visit(f)
-        elif node.kind == "sqrt":
-            visit(node.args[0])
-        order.append(node)
-
-    visit(root)
+    order = topological_order([root], keep=lambda node: bool(node.variables & wanted))
     adjoint = {root.id: const(1)}
 
     def accumulate(node, contribution):
