@@ -8,6 +8,7 @@ memoized per (node, variable) and are identically zero, without any work, for va
 does not depend on. The law's DAG then stays small and the C++ emitter writes each node once.
 """
 import math
+from collections import Counter
 from fractions import Fraction
 
 
@@ -261,141 +262,237 @@ def _literal(value):
     return repr(float(value))
 
 
+class _Emitter:
+    """Writes C++ for a set of output nodes. Three passes:
+    1. nodes that depend on the constant variables only go to `constant_lines` (into k[i]);
+    2. every remaining product becomes a multiset of atoms (values available at run time:
+       nodes, reciprocals, hoisted constants, literals) and the most frequent pair of atoms is
+       extracted into a shared temporary, again and again (AD output multiplies the same few
+       factors into hundreds of products);
+    3. the remaining nodes are written in topological order, temporaries when first needed."""
+
+    def __init__(self, names, constant_ids, constant_array):
+        self.names, self.constant_ids, self.array = names, constant_ids, constant_array
+        self.text, self.lines, self.constant_lines = {}, [], []
+        self.hoisted, self.operations = 0, 0
+        self.reciprocals, self.constant_products, self.pairs, self.pair_text = {}, {}, [], {}
+        self.temporaries = 0
+
+    def is_constant(self, node):
+        return node.kind != "const" and node.variables <= self.constant_ids
+
+    def new_constant(self, body):
+        name = f"{self.array}[{self.hoisted}]"
+        self.hoisted += 1
+        self.constant_lines.append(f"  {name} = {body};")
+        return name
+
+    def new_temporary(self, prefix, body, count=True):
+        name = f"{prefix}{self.temporaries}"
+        self.temporaries += 1
+        self.lines.append(f"  const double {name} = {body};")
+        return name
+
+    # ---- pass 1: constants ----
+    def product_text(self, coefficient, factors):
+        """coefficient · Π f^p from already-named factors (constants pass only)."""
+        parts = [] if coefficient in (1, -1) else [_literal(coefficient)]
+        for f, p in factors:
+            base = self.text[f.id] if p > 0 else self.constant_reciprocal(f)
+            parts += [base] * abs(p)
+        body = "*".join(parts) if parts else "1.0"
+        return ("-" if coefficient == -1 else "") + body
+
+    def constant_reciprocal(self, node):
+        name = self.reciprocals.get(node.id)
+        if name is None:
+            name = self.new_constant(f"1.0/{self.text[node.id]}")
+            self.reciprocals[node.id] = name
+        return name
+
+    def sum_text(self, node):
+        pieces = []
+        for coef, term in node.args:
+            t = self.text[term.id]
+            if coef == 1:
+                pieces.append(f"+ {t}")
+            elif coef == -1:
+                pieces.append(f"- {t}")
+            else:
+                pieces.append(f"+ {_literal(coef)}*{t}")
+                self.operations += 1
+        self.operations += len(pieces) - 1 + (1 if node.value != 0 else 0)
+        body = " ".join(pieces)
+        body = body[2:] if body.startswith("+ ") else "-" + body[2:]
+        if node.value != 0:
+            body = f"{_literal(node.value)} {'- ' + body[1:] if body.startswith('-') else '+ ' + body}"
+        return body
+
+    def emit_constant(self, node):
+        if node.kind == "var":
+            body = self.names[node.id]
+        elif node.kind == "sqrt":
+            body = f"std::sqrt({self.text[node.args[0].id]})"
+        elif node.kind == "mul":
+            body = self.product_text(node.value, node.args)
+        else:
+            saved = self.operations
+            body = self.sum_text(node)
+            self.operations = saved
+        self.text[node.id] = self.new_constant(body)
+
+    # ---- pass 2: products as atom multisets, shared pairs ----
+    def atoms_of(self, node):
+        constant = [(f, p) for f, p in node.args if self.is_constant(f)]
+        sign, coefficient = 1, node.value
+        if coefficient == -1 or (coefficient < 0 and not constant):
+            sign, coefficient = -1, -coefficient
+        atoms = Counter()
+        if constant:
+            key = (coefficient, tuple((f.id, p) for f, p in constant))
+            name = self.constant_products.get(key)
+            if name is None:
+                name = self.new_constant(self.product_text(coefficient, constant))
+                self.constant_products[key] = name
+            atoms[("k", name)] += 1
+        elif coefficient != 1:
+            atoms[("lit", _literal(coefficient))] += 1
+        for f, p in node.args:
+            if not self.is_constant(f):
+                atoms[("node" if p > 0 else "recip", f.id)] += abs(p)
+        return sign, atoms
+
+    def terms_of(self, node):
+        """A sum as a multiset of (coefficient, term) atoms; its constant part stays apart."""
+        terms = Counter()
+        for coef, term in node.args:
+            terms[("term", (_literal(coef), term.id))] += 1
+        return terms
+
+    def share_pairs(self, products, kind="pair"):
+        """Greedily extracts the most frequent pair of atoms (kind "pair": a product of two,
+        kind "sum": a sum of two weighted terms) until no pair repeats."""
+        while True:
+            counts = Counter()
+            for atoms in products.values():
+                keys = sorted(atoms)
+                for i, a in enumerate(keys):
+                    if atoms[a] >= 2:
+                        counts[(a, a)] += 1
+                    for b in keys[i + 1:]:
+                        counts[(a, b)] += 1
+            if not counts:
+                return
+            (a, b), frequency = max(counts.items(), key=lambda item: (item[1], item[0]))
+            if frequency < 2:
+                return
+            pair = (kind, len(self.pairs))
+            self.pairs.append((a, b))
+            for atoms in products.values():
+                if atoms[a] >= (2 if a == b else 1) and atoms[b] >= 1:
+                    atoms[a] -= 1
+                    atoms[b] -= 1
+                    atoms[pair] += 1
+                    for key in (a, b):
+                        if atoms[key] == 0:
+                            del atoms[key]
+
+    # ---- pass 3: run-time code ----
+    def atom_text(self, atom):
+        kind, key = atom
+        if kind in ("k", "lit"):
+            return key
+        if kind == "node":
+            return self.text[key]
+        if kind == "recip":
+            name = self.reciprocals.get(key)
+            if name is None:
+                name = self.new_temporary("r", f"1.0/{self.text[key]}")
+                self.reciprocals[key] = name
+                self.operations += 1
+            return name
+        if kind == "term":
+            return self.term_text(atom)
+        name = self.pair_text.get(key)
+        if name is None:
+            a, b = self.pairs[key]
+            if kind == "pair":
+                name = self.new_temporary("p", f"{self.atom_text(a)}*{self.atom_text(b)}")
+            else:
+                name = self.new_temporary("s", self.join_terms([self.atom_text(a), self.atom_text(b)]))
+            self.pair_text[key] = name
+            self.operations += 1
+        return name
+
+    def term_text(self, atom):
+        """A weighted term as '+ x', '- x' or '+ 2.0*x' (a shared sub-sum is '+ s')."""
+        kind, key = atom
+        if kind != "term":
+            return f"+ {self.atom_text(atom)}"
+        coefficient, term_id = key
+        t = self.text[term_id]
+        if coefficient == "1.0":
+            return f"+ {t}"
+        if coefficient == "-1.0":
+            return f"- {t}"
+        self.operations += 1
+        return f"+ {coefficient}*{t}"
+
+    @staticmethod
+    def join_terms(pieces):
+        pieces = [p if p.startswith(("+ ", "- ")) else f"+ {p}" for p in pieces]
+        body = " ".join(pieces)
+        return body[2:] if body.startswith("+ ") else "-" + body[2:]
+
+    def run(self, outputs):
+        order = topological_order([node for _, node in outputs])
+        for node in order:  # pass 1
+            if node.kind == "const":
+                self.text[node.id] = _literal(node.value)
+            elif node.kind == "var" and node.id not in self.constant_ids:
+                self.text[node.id] = self.names[node.id]
+            elif self.is_constant(node):
+                self.emit_constant(node)
+        products = {node.id: self.atoms_of(node) for node in order  # pass 2
+                    if node.kind == "mul" and not self.is_constant(node)}
+        self.share_pairs({key: atoms for key, (_, atoms) in products.items()})
+        sums = {node.id: self.terms_of(node) for node in order
+                if node.kind == "add" and not self.is_constant(node)}
+        self.share_pairs(sums, kind="sum")
+        for node in order:  # pass 3
+            if node.id in self.text:
+                continue
+            if node.kind == "mul":
+                sign, atoms = products[node.id]
+                parts = [self.atom_text(atom) for atom in sorted(atoms) for _ in range(atoms[atom])]
+                self.operations += max(len(parts) - 1, 0)
+                body = ("-" if sign < 0 else "") + ("*".join(parts) if parts else "1.0")
+            elif node.kind == "sqrt":
+                self.operations += 1
+                body = f"std::sqrt({self.text[node.args[0].id]})"
+            else:
+                terms = sums[node.id]
+                pieces = [self.term_text(atom) if atom[0] == "term" else f"+ {self.atom_text(atom)}"
+                          for atom in sorted(terms) for _ in range(terms[atom])]
+                self.operations += len(pieces) - 1 + (1 if node.value != 0 else 0)
+                body = self.join_terms(pieces)
+                if node.value != 0:
+                    body = f"{_literal(node.value)} {'- ' + body[1:] if body.startswith('-') else '+ ' + body}"
+            self.text[node.id] = self.new_temporary("t", body)
+        for target, node in outputs:
+            self.lines.append(f"  {target} = {self.text[node.id]};")
+
+
 def emit(outputs, names, constant_variables=(), constant_array="k"):
     """C++ statements computing `outputs` (list of (target string, node)).
 
     names: {var node id: C++ expression}. Nodes that depend only on `constant_variables` (var
-    nodes fixed for many evaluations, e.g. gains) are hoisted: computed by the returned
-    constant_lines into constant_array[i], read from there by lines.
-    Returns (lines, constant_lines, number of operations in lines)."""
-    constant_ids = frozenset(v.id for v in constant_variables)
-    order = topological_order([node for _, node in outputs])
-
-    text = {}
-    operations = [0]
-
-    def power(base, p):
-        if p == 1:
-            return base
-        operations[0] += p - 1
-        return "*".join([base] * p)
-
-    def render(node):
-        if node.kind == "const":
-            return _literal(node.value)
-        if node.kind == "var":
-            return names[node.id]
-        if node.kind == "sqrt":
-            operations[0] += 1
-            return f"std::sqrt({text[node.args[0].id]})"
-        if node.kind == "mul":
-            factors = list(node.args)
-            coefficient = node.value
-            # A product's constant part (coefficient and constant factors) is one hoisted value.
-            constant = [(f, p) for f, p in factors if is_constant(f)]
-            if constant and len(constant) < len(factors) and (len(constant) > 1 or coefficient not in (1, -1) or constant[0][1] != 1):
-                factors = [(f, p) for f, p in factors if not is_constant(f)]
-                factors.insert(0, (hoist_product(coefficient, tuple(constant)), 1))
-                coefficient = 1
-            # Negative powers through one reciprocal per base: a division costs ~10 products.
-            parts = [power(text[f.id] if isinstance(f, Node) else f, p) for f, p in factors if p > 0]
-            parts += [power(reciprocal(f), -p) for f, p in factors if p < 0]
-            sign = ""
-            if coefficient == -1:
-                sign, coefficient = "-", 1
-            if coefficient != 1:
-                parts.insert(0, _literal(coefficient))
-            operations[0] += max(len(parts) - 1, 0)
-            return sign + ("*".join(parts) if parts else "1.0")
-        if node.kind == "add":
-            pieces = []
-            for coef, term in node.args:
-                t = text[term.id]
-                if coef == 1:
-                    pieces.append(f"+ {t}")
-                elif coef == -1:
-                    pieces.append(f"- {t}")
-                else:
-                    operations[0] += 1
-                    pieces.append(f"+ {_literal(coef)}*{t}")
-            operations[0] += len(pieces) - 1 + (1 if node.value != 0 else 0)
-            body = " ".join(pieces).lstrip("+ ")
-            if body.startswith("- "):
-                body = "-" + body[2:]
-            if node.value != 0:
-                body = f"{_literal(node.value)} {'- ' + body[1:] if body.startswith('-') else '+ ' + body}"
-            return body
-        raise TypeError(node.kind)
-
-    lines, constant_lines = [], []
-    count = 0
-    reciprocals = {}
-    hoisted = [0]
-    current = [lines]
-
-    def is_constant(node):
-        return node.variables <= constant_ids and node.kind != "const"
-
-    products = {}
-
-    def hoist_product(coefficient, constant_factors):
-        """Name (a string) of coefficient·Π constant factors, computed once in the constants."""
-        key = (coefficient, tuple((f.id, p) for f, p in constant_factors))
-        name = products.get(key)
-        if name is None:
-            saved = operations[0]  # constants are not part of the per-evaluation count
-            parts = [power(text[f.id], p) for f, p in constant_factors if p > 0]
-            parts += [power(reciprocal(f), -p) for f, p in constant_factors if p < 0]
-            if coefficient != 1:
-                parts.insert(0, _literal(coefficient))
-            name = f"{constant_array}[{hoisted[0]}]"
-            hoisted[0] += 1
-            constant_lines.append(f"  {name} = {'*'.join(parts)};")
-            products[key] = name
-            operations[0] = saved
-        return name
-
-    def reciprocal(node):
-        name = reciprocals.get(node.id)
-        if name is None:
-            operations[0] += 0 if is_constant(node) else 1
-            if is_constant(node):
-                name = f"{constant_array}[{hoisted[0]}]"
-                hoisted[0] += 1
-                constant_lines.append(f"  {name} = 1.0/{text[node.id]};")
-            else:
-                name = f"r{len(reciprocals)}"
-                current[0].append(f"  const double {name} = 1.0/{text[node.id]};")
-            reciprocals[node.id] = name
-        return name
-
-    for node in order:
-        if node.kind == "const" or (node.kind == "var" and node.id not in constant_ids):
-            text[node.id] = render(node)
-            continue
-        if node.kind == "var":  # a constant input: copied into the constants array
-            name = f"{constant_array}[{hoisted[0]}]"
-            hoisted[0] += 1
-            constant_lines.append(f"  {name} = {names[node.id]};")
-            text[node.id] = name
-            continue
-        before = operations[0]
-        if is_constant(node):
-            current[0] = constant_lines
-            body = render(node)
-            current[0] = lines
-            operations[0] = before
-            name = f"{constant_array}[{hoisted[0]}]"
-            hoisted[0] += 1
-            constant_lines.append(f"  {name} = {body};")
-        else:
-            name = f"t{count}"
-            count += 1
-            lines.append(f"  const double {name} = {render(node)};")
-        text[node.id] = name
-    for target, node in outputs:
-        lines.append(f"  {target} = {text[node.id]};")
-    return lines, constant_lines, operations[0], hoisted[0]
+    nodes fixed for many evaluations, e.g. gains) are hoisted into constant_array[i] by the
+    returned constant_lines. Returns (lines, constant_lines, operations per evaluation,
+    number of constants)."""
+    emitter = _Emitter(names, frozenset(v.id for v in constant_variables), constant_array)
+    emitter.run(outputs)
+    return emitter.lines, emitter.constant_lines, emitter.operations, emitter.hoisted
 
 
 def gradient(root, variables):
