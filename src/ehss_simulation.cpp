@@ -16,6 +16,7 @@
 #include "backstep/lyapunov.hpp"
 #include "backstep/reference.hpp"
 #include "backstep/sim/closed_loop.hpp"
+#include "backstep/sim/ehss_closed_loop.hpp"
 #include "backstep/sim/metrics.hpp"
 #include "backstep/tuning_controller.hpp"
 
@@ -23,7 +24,7 @@ namespace backstep::sim {
 namespace {
 
 using ehss::ControllerModel;
-using GenericController = TuningFunctionController<ControllerModel, AnyReference>;
+using GenericController = EhssGenericController;
 
 EhssScenario make_defaults(EhssCase reference_case) {
   EhssScenario s;
@@ -53,34 +54,6 @@ void validate(const EhssScenario& s) {
       throw std::invalid_argument("PID spool limit must be positive and finite");
   }
   s.simulation.validate();
-}
-
-// Per-unit reference for the controller (positions divided by L).
-AnyReference model_reference(EhssCase reference_case, double length_m) {
-  if (reference_case == EhssCase::step)
-    return FilteredStepReference(kStepHeight_m / length_m, kStepPrefilterBandwidth_rad_s,
-                                 kStepPrefilterOrder);
-  return SineReference{kSineAmplitude_m / length_m, kSineFrequency_rad_s, 0.0, 0.0};
-}
-
-GenericController::Gains make_gains(const EhssScenario& s, const ControllerModel::Parameters& nominal) {
-  GenericController::Gains gains;
-  for (int i = 0; i < 5; ++i) gains.c(i) = s.c[i];
-  // Normalized per parameter: each estimate adapts at a rate relative to its own magnitude.
-  gains.Gamma = (s.gamma * nominal.extended_theta().cwiseAbs2()).asDiagonal();
-  gains.gamma = s.gamma * nominal.rho().cwiseAbs2();
-  return gains;
-}
-
-ehss::Plant make_plant(const EhssScenario& s) {
-  ehss::PlantOptions options = s.plant == EhssPlantKind::matched ? ehss::PlantOptions::matched()
-                                                                 : ehss::PlantOptions::real();
-  if (s.plant == EhssPlantKind::real) {
-    options.spool_stroke_limit_m = s.spool_stroke_limit_m;
-    options.viscous_friction_n_s_per_m = s.viscous_friction_n_s_per_m;
-    options.coulomb_friction_n = s.coulomb_friction_n;
-  }
-  return ehss::Plant(s.plant_parameters, options);
 }
 
 TrackingMetrics make_metrics(const EhssScenario& s) {
@@ -119,18 +92,8 @@ template <class Controller>
 EhssRunResult run_with(const EhssScenario& s, const Controller& controller,
                        const ControllerModel& model, const GenericController& generic,
                        TraceSink& sink) {
-  const ehss::Plant plant = make_plant(s);
-  auto plant_field = [plant, model](const ControllerModel::State& x, double u_model) {
-    const ehss::PhysicalState derivative =
-        plant.derivative(model.to_physical(x), model.spool_command_m(u_model));
-    return model.to_model(derivative);  // the coordinate change is linear
-  };
-
-  const ControllerModel::Parameters nominal = model.nominal_parameters();
-  const ClosedLoop loop(controller, plant_field, nominal.extended_theta().cwiseAbs(),
-                        nominal.rho().cwiseAbs());
-  const auto y0 = loop.pack(model.to_model(ehss::PhysicalState::Zero()), nominal.extended_theta(),
-                            nominal.rho());
+  const auto loop = make_closed_loop(controller, make_plant(s), model);
+  const auto y0 = initial_state(loop, model);
 
   // V needs the true parameters (in the model's coordinates) and Γ positive definite.
   std::optional<LyapunovFunction<ControllerModel, AnyReference>> lyapunov;
@@ -281,7 +244,7 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   const ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const AnyReference reference = model_reference(s.reference_case, model.scaling().length_m);
   if (s.controller_kind == EhssControllerKind::pid) return run_pid(s, model, reference, sink);
-  const GenericController::Gains gains = make_gains(s, model.nominal_parameters());
+  const EhssGains gains = normalized_gains(s.c, s.gamma, model.nominal_parameters());
   const GenericController generic(model, reference, gains);
   if (s.controller == ControllerPath::dual_numbers)
     return run_with(s, generic, model, generic, sink);

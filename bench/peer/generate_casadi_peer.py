@@ -4,8 +4,9 @@
 The benchmark compares our closed-form and dual-number controllers, and our CVODE simulation,
 against what CasADi generates from the same law (tools/ehss_law.py, CasADi SX back end):
 
-  ehss_law_casadi            the tuning-function law alone (same inputs/outputs as the C++
-                             fast path backstep::ehss::detail::tuning_law_generated)
+  ehss_law_casadi            the tuning-function law alone (the inputs/outputs of
+                             tools/ehss_law.py, in the layout of the C++ fast path; the gains
+                             are inputs of every call, where the fast path hoists them)
   ehss_closed_loop_rhs       the 17-state closed-loop vector field of the 10 s sine case, exactly
                              as src/ehss_simulation.cpp builds it (real plant, thesis "*" nominal
                              set, per-unit scaling, normalized estimates)
@@ -156,8 +157,9 @@ def header_comment(functions):
  * Call convention (CasADi): f(arg, res, iw, w, mem) with arg[i] / res[i] pointing to dense
  * double arrays, iw/w work arrays of <f>_SZ_IW / <f>_SZ_W entries; returns 0 on success.
  *
- * ehss_law_casadi: the EHSS tuning-function law, the layout of the C++ fast path
- *   backstep::ehss::detail::tuning_law_generated, one input/output per argument:
+ * ehss_law_casadi: the EHSS tuning-function law in the layout of the C++ fast path
+ *   (backstep::ehss::detail::tuning_law_constants + tuning_law_generated), one input/output
+ *   per argument:
  *   arg[0] x (5, per unit)       arg[1] theta_hat (8: th1..th6, b2, b3)
  *   arg[2] rho_hat (3: rho2, rho3, rho5)       arg[3] yr (6: y_r .. y_r^(5), per unit)
  *   arg[4] c (5)   arg[5] Gamma (8, diagonal of Gamma)   arg[6] gamma (3)

@@ -1,0 +1,174 @@
+// The full 10 s sine case (17-state closed loop, CVODE BDF, dense linear solver, rtol 1e-8,
+// atol 1e-10, 1 ms output grid):
+//   Ours               run_ehss_simulation: FastController, difference-quotient Jacobian,
+//                      every output row evaluated (controller, Lyapunov function) and discarded
+//   CasadiPeer         the CasADi-generated closed-loop RHS and its exact Jacobian, on the same
+//                      CvodeIntegrator with the same options and initial state
+//   CasadiPeerDQ       the CasADi RHS with difference quotients, as ours: separates what the
+//                      generated code gains from what the exact Jacobian gains
+// Counters: CVODE steps, RHS and Jacobian evaluations, final x_L (m) and its difference to a
+// converged run (rtol 1e-12), to compare accuracy. The 10 s trajectory is sensitive to rounding:
+// the same loop compiled with and without -march=native ends ~8e-7 m apart at rtol 1e-8, so
+// differences of that size are integration error, not a disagreement of the implementations.
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "backstep/sim/cvode_integrator.hpp"
+#include "backstep/sim/ehss_simulation.hpp"
+#include "backstep/sim/trace.hpp"
+#include "ehss_sine_case.hpp"
+#include "heap_counter.hpp"
+
+#if BACKSTEP_HAVE_CASADI_PEER
+#include "casadi_peer.hpp"
+#endif
+
+namespace backstep::bench {
+namespace {
+
+// A run takes ~0.6 s: 3 repetitions of 3 runs, not the microbenchmarks' 5 repetitions.
+constexpr int kSimulationRunsPerRepetition = 3;
+constexpr int kSimulationRepetitions = 3;
+
+// Discards the rows, keeping only the last x_L.
+class FinalPositionSink final : public sim::TraceSink {
+ public:
+  void header(const std::vector<std::string>& columns) override {
+    for (std::size_t i = 0; i < columns.size(); ++i)
+      if (columns[i] == "x_L") position_column_ = i;
+  }
+  void row(const std::vector<double>& values) override {
+    final_position_m_ = values[position_column_];
+  }
+  double final_position_m() const { return final_position_m_; }
+
+ private:
+  std::size_t position_column_ = 0;
+  double final_position_m_ = 0.0;
+};
+
+// x_L(10 s) integrated with rtol 1e-12, atol 1e-14 (our loop; the peer agrees to ~2e-10 m
+// there): the yardstick for the runs at rtol 1e-8. Computed once, after the first timed run.
+double converged_final_position_m() {
+  static const double position = [] {
+    sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
+    scenario.simulation.cvode.relative_tolerance = 1e-12;
+    scenario.simulation.cvode.absolute_tolerance = 1e-14;
+    FinalPositionSink sink;
+    const sim::EhssRunResult result = sim::run_ehss_simulation(scenario, sink);
+    if (!result.outcome.completed)
+      throw std::runtime_error("the converged sine run failed: " + result.outcome.failure);
+    return sink.final_position_m();
+  }();
+  return position;
+}
+
+void report_run(benchmark::State& state, const sim::CvodeStatistics& statistics,
+                double final_position_m, std::uint64_t allocations) {
+  state.counters["cvode_steps"] = static_cast<double>(statistics.steps);
+  state.counters["rhs_evals"] = static_cast<double>(statistics.rhs_evaluations);
+  state.counters["jacobian_evals"] = static_cast<double>(statistics.jacobian_evaluations);
+  state.counters["final_x_L_m"] = final_position_m;
+  state.counters["final_x_L_error_m"] = final_position_m - converged_final_position_m();
+  state.counters["heap_allocs_per_run"] =
+      static_cast<double>(allocations) / static_cast<double>(state.iterations());
+}
+
+void BM_EhssSineSimulation_Ours(benchmark::State& state) {
+  const sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
+  FinalPositionSink sink;
+  sim::EhssRunResult result;
+  const std::uint64_t allocations_before = heap_allocations();
+  for (auto _ : state) {
+    result = sim::run_ehss_simulation(scenario, sink);
+    if (!result.outcome.completed) {
+      state.SkipWithError(("the sine run failed: " + result.outcome.failure).c_str());
+      return;
+    }
+  }
+  report_run(state, result.outcome.statistics, sink.final_position_m(),
+             heap_allocations() - allocations_before);
+}
+BENCHMARK(BM_EhssSineSimulation_Ours)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(kSimulationRunsPerRepetition)
+    ->Repetitions(kSimulationRepetitions);
+
+#if BACKSTEP_HAVE_CASADI_PEER
+struct PeerRun {
+  sim::CvodeStatistics statistics;
+  double final_position_m = 0.0;
+};
+
+// The sine case on the CasADi closed loop: simulate()'s output grid, ClosedLoop's initial state.
+PeerRun run_casadi_peer(const EhssSineCase& ehss, bool exact_jacobian) {
+  sim::SimulationOptions options = ehss.scenario.simulation;
+  options.cvode.use_exact_jacobian = exact_jacobian;
+  constexpr int N = casadi_peer::kClosedLoopStates;
+  static_assert(N == SineClosedLoop::kStates, "the peer's state layout is ClosedLoop's");
+  // Generic callbacks receive views of CVODE's own storage (no copies).
+  auto rhs = [](double t, const auto& y, auto& ydot) {
+    casadi_peer::closed_loop_rhs(t, y.data(), ydot.data());
+    return true;  // outside the model's domain the RHS is NaN: CVODE retries, as with ours
+  };
+  auto jacobian = [](double t, const auto& y, const auto& /*ydot*/, auto& J) {
+    casadi_peer::closed_loop_jacobian(t, y.data(), J.data());
+    return true;
+  };
+  SineClosedLoop::Vector y = ehss.initial_state();
+  auto integrator = sim::make_cvode_integrator<N>(rhs, jacobian, 0.0, y, options.cvode);
+  const long intervals = options.intervals();
+  for (long k = 1; k <= intervals; ++k) {
+    integrator.advance_to(options.output_time(k), y);
+    if (!y.allFinite()) throw std::runtime_error("the CasADi peer's state became non-finite");
+  }
+  const ehss::PhysicalState final_state = ehss.model.to_physical(y.head<5>());
+  return {integrator.statistics(), final_state(0)};
+}
+
+void run_casadi_peer_benchmark(benchmark::State& state, bool exact_jacobian) {
+  const EhssSineCase ehss;
+  PeerRun run;
+  const std::uint64_t allocations_before = heap_allocations();
+  for (auto _ : state) {
+    try {
+      run = run_casadi_peer(ehss, exact_jacobian);
+    } catch (const std::exception& error) {
+      state.SkipWithError((std::string("the CasADi peer run failed: ") + error.what()).c_str());
+      return;
+    }
+  }
+  report_run(state, run.statistics, run.final_position_m, heap_allocations() - allocations_before);
+}
+#endif
+
+void BM_EhssSineSimulation_CasadiPeer(benchmark::State& state) {
+#if BACKSTEP_HAVE_CASADI_PEER
+  run_casadi_peer_benchmark(state, /*exact_jacobian=*/true);
+#else
+  state.SkipWithError("CasADi not installed: python3 -m pip install casadi, then reconfigure");
+#endif
+}
+BENCHMARK(BM_EhssSineSimulation_CasadiPeer)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(kSimulationRunsPerRepetition)
+    ->Repetitions(kSimulationRepetitions);
+
+void BM_EhssSineSimulation_CasadiPeerDQ(benchmark::State& state) {
+#if BACKSTEP_HAVE_CASADI_PEER
+  run_casadi_peer_benchmark(state, /*exact_jacobian=*/false);
+#else
+  state.SkipWithError("CasADi not installed: python3 -m pip install casadi, then reconfigure");
+#endif
+}
+BENCHMARK(BM_EhssSineSimulation_CasadiPeerDQ)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(kSimulationRunsPerRepetition)
+    ->Repetitions(kSimulationRepetitions);
+
+}  // namespace
+}  // namespace backstep::bench

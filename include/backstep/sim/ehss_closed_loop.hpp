@@ -1,0 +1,79 @@
+// The pieces of the EHSS adaptive closed loop, shared by the scenario runner
+// (src/ehss_simulation.cpp) and the benchmarks: the plant seen in the controller's per-unit
+// coordinates, the normalized adaptation gains, the per-unit references, the loop itself.
+#pragma once
+
+#include <array>
+
+#include "backstep/ehss/model.hpp"
+#include "backstep/ehss/plant.hpp"
+#include "backstep/reference.hpp"
+#include "backstep/sim/closed_loop.hpp"
+#include "backstep/sim/ehss_simulation.hpp"
+#include "backstep/tuning_controller.hpp"
+
+namespace backstep::sim {
+
+using EhssGenericController = TuningFunctionController<ehss::ControllerModel, AnyReference>;
+using EhssGains = EhssGenericController::Gains;
+
+/// ẋ̄ = f(x̄, ū): the physical plant behind the (linear) change to per-unit coordinates.
+struct EhssPlantField {
+  ehss::Plant plant;
+  ehss::ControllerModel model;
+  ehss::ControllerModel::State operator()(const ehss::ControllerModel::State& x, double u_model) const {
+    return model.to_model(plant.derivative(model.to_physical(x), model.spool_command_m(u_model)));
+  }
+};
+
+template <class Controller>
+using EhssClosedLoop = ClosedLoop<Controller, EhssPlantField>;
+
+/// Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²: each estimate adapts relative to its own magnitude.
+inline EhssGains normalized_gains(const std::array<double, 5>& c, double gamma,
+                                  const ehss::ControllerModel::Parameters& nominal) {
+  EhssGains gains;
+  for (int i = 0; i < 5; ++i) gains.c(i) = c[i];
+  gains.Gamma = (gamma * nominal.extended_theta().cwiseAbs2()).asDiagonal();
+  gains.gamma = gamma * nominal.rho().cwiseAbs2();
+  return gains;
+}
+
+/// The reference of a case in the model's units (positions divided by L).
+inline AnyReference model_reference(EhssCase reference_case, double length_m) {
+  if (reference_case == EhssCase::step)
+    return FilteredStepReference(kStepHeight_m / length_m, kStepPrefilterBandwidth_rad_s,
+                                 kStepPrefilterOrder);
+  return SineReference{kSineAmplitude_m / length_m, kSineFrequency_rad_s, 0.0, 0.0};
+}
+
+/// The scenario's plant: real (with its optional effects) or matched.
+inline ehss::Plant make_plant(const EhssScenario& s) {
+  ehss::PlantOptions options = s.plant == EhssPlantKind::matched ? ehss::PlantOptions::matched()
+                                                                 : ehss::PlantOptions::real();
+  if (s.plant == EhssPlantKind::real) {
+    options.spool_stroke_limit_m = s.spool_stroke_limit_m;
+    options.viscous_friction_n_s_per_m = s.viscous_friction_n_s_per_m;
+    options.coulomb_friction_n = s.coulomb_friction_n;
+  }
+  return ehss::Plant(s.plant_parameters, options);
+}
+
+/// Controller and plant as one ODE, estimates normalized by their nominal magnitudes.
+template <class Controller>
+EhssClosedLoop<Controller> make_closed_loop(const Controller& controller, const ehss::Plant& plant,
+                                            const ehss::ControllerModel& model) {
+  const ehss::ControllerModel::Parameters nominal = model.nominal_parameters();
+  return EhssClosedLoop<Controller>(controller, EhssPlantField{plant, model},
+                                    nominal.extended_theta().cwiseAbs(), nominal.rho().cwiseAbs());
+}
+
+/// At rest, nominal estimates, Q = 0.
+template <class Controller>
+typename EhssClosedLoop<Controller>::Vector initial_state(const EhssClosedLoop<Controller>& loop,
+                                                          const ehss::ControllerModel& model) {
+  const ehss::ControllerModel::Parameters nominal = model.nominal_parameters();
+  return loop.pack(model.to_model(ehss::PhysicalState::Zero()), nominal.extended_theta(), nominal.rho());
+}
+
+}  // namespace backstep::sim
