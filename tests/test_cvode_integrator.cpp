@@ -182,6 +182,61 @@ TEST(CvodeIntegratorTest, RobertsonMatchesReferenceWithAndWithoutExactJacobian) 
   }
 }
 
+TEST(CvodeIntegratorTest, FixedSizeLuAndSundialsDenseSolveTheSameProblem) {
+  // The two dense direct solvers: the same Newton matrices, the same solution to tolerance.
+  const Vector3 reference(0.7158270687, 9.185534764e-6, 0.2841637457);
+  Vector3 y[2];
+  backstep::sim::CvodeStatistics statistics[2];
+  const backstep::sim::CvodeLinearSolver solvers[2] = {
+      backstep::sim::CvodeLinearSolver::eigen_fixed_size_lu,
+      backstep::sim::CvodeLinearSolver::sundials_dense};
+  for (int k = 0; k < 2; ++k) {
+    CvodeOptions options;
+    options.absolute_tolerance = 1e-14;
+    options.linear_solver = solvers[k];
+    auto integrator = make_cvode_integrator<3>(&robertson_rhs, &robertson_jacobian, 0.0,
+                                               Vector3(1.0, 0.0, 0.0), options);
+    integrator.advance_to(40.0, y[k]);
+    statistics[k] = integrator.statistics();
+    EXPECT_NEAR(y[k](0), reference(0), 1e-6 * reference(0)) << k;
+    EXPECT_NEAR(y[k](1), reference(1), 1e-5 * reference(1)) << k;
+  }
+  EXPECT_NEAR(y[0](0), y[1](0), 10 * CvodeOptions{}.relative_tolerance);  // global error scale
+  // Rounding differences steer the step-size control a little, not the work.
+  EXPECT_NEAR(statistics[0].steps, statistics[1].steps, 0.1 * statistics[1].steps);
+  EXPECT_GT(statistics[0].linear_solver_setups, 0);
+}
+
+TEST(CvodeIntegratorTest, FixedSizeLuReportsASingularNewtonMatrixAsRecoverable) {
+  // ẏ = f(y) whose Jacobian makes I - γJ singular for the first step size CVODE tries
+  // is hard to arrange; instead check the factorization's verdict directly.
+  using Lu = backstep::sim::detail::FixedSizeLu<2>;
+  SUNContext context = nullptr;
+#if SUNDIALS_VERSION_MAJOR >= 7
+  ASSERT_EQ(SUNContext_Create(SUN_COMM_NULL, &context), 0);
+#else
+  ASSERT_EQ(SUNContext_Create(nullptr, &context), 0);
+#endif
+  SUNLinearSolver solver = Lu::create(context);
+  SUNMatrix matrix = SUNDenseMatrix(2, 2, context);
+  double* a = SUNDenseMatrix_Data(matrix);
+  a[0] = 1.0, a[1] = 2.0, a[2] = 2.0, a[3] = 4.0;  // rank 1
+  EXPECT_GT(SUNLinSolSetup(solver, matrix), 0);
+  a[3] = 5.0;
+  EXPECT_EQ(SUNLinSolSetup(solver, matrix), 0);
+  N_Vector x = N_VNew_Serial(2, context), b = N_VNew_Serial(2, context);
+  N_VGetArrayPointer(b)[0] = 3.0;
+  N_VGetArrayPointer(b)[1] = 7.0;  // [1 2; 2 5] x = [3; 7] -> x = [1; 1]
+  EXPECT_EQ(SUNLinSolSolve(solver, matrix, x, b, 0.0), 0);
+  EXPECT_NEAR(N_VGetArrayPointer(x)[0], 1.0, 1e-15);
+  EXPECT_NEAR(N_VGetArrayPointer(x)[1], 1.0, 1e-15);
+  N_VDestroy(x);
+  N_VDestroy(b);
+  SUNMatDestroy(matrix);
+  SUNLinSolFree(solver);
+  SUNContext_Free(&context);
+}
+
 TEST(CvodeIntegratorTest, FixedGridOutputTimesAreReachedExactly) {
   const CvodeOptions options;
   auto integrator = make_cvode_integrator<2>(&oscillator_rhs, 0.0, Vector2(1.0, 0.0), options);

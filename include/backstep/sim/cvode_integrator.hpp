@@ -51,6 +51,7 @@
 #include <utility>
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 
 #include <sundials/sundials_config.h>
 #include <sundials/sundials_types.h>
@@ -71,6 +72,12 @@ static_assert(std::is_same_v<sunrealtype, double>,
 
 namespace backstep::sim {
 
+/// The dense direct solver of CVODE's Newton iterations: SUNDIALS' own (SUNLinSol_Dense), or
+/// Eigen's partial-pivoting LU on the fixed-size N×N matrix. Same algorithm; for small N the
+/// fixed-size one is several times faster (the 17-state EHSS loop spends a quarter of its time
+/// in SUNDIALS' dense LU otherwise; see bench/).
+enum class CvodeLinearSolver { sundials_dense, eigen_fixed_size_lu };
+
 struct CvodeOptions {
   double relative_tolerance = 1e-8;
   double absolute_tolerance = 1e-10;     // scalar, applied to every component
@@ -79,6 +86,7 @@ struct CvodeOptions {
   double initial_step_size = 0.0;        // 0 = CVODE's estimate
   int max_order = 5;                     // BDF order, 1..5
   bool use_exact_jacobian = true;        // ignored without a Jacobian callback
+  CvodeLinearSolver linear_solver = CvodeLinearSolver::eigen_fixed_size_lu;
   // CVODE never steps past stop_time (+inf = no stop time); advance_to beyond
   // it is an error.
   double stop_time = std::numeric_limits<double>::infinity();
@@ -181,6 +189,60 @@ struct LinearSolverDeleter {
 };
 struct CvodeMemoryDeleter {
   void operator()(void* cvode_memory) const noexcept { CVodeFree(&cvode_memory); }
+};
+
+// A SUNLinearSolver (direct, custom) that factors CVODE's dense N×N Newton matrix with Eigen's
+// fixed-size partial-pivoting LU: no allocation after construction, loops of known length.
+// The ops' signatures are those of SUNDIALS 6 and 7 alike (SUNErrCode is an int in 7).
+// Success is 0 in SUNDIALS 6 (SUNLS_SUCCESS) and 7 (SUN_SUCCESS); a singular factor is a
+// positive, recoverable code.
+inline constexpr int kLinearSolverSuccess = 0;
+#ifdef SUNLS_LUFACT_FAIL
+inline constexpr int kLinearSolverSingular = SUNLS_LUFACT_FAIL;
+#else
+inline constexpr int kLinearSolverSingular = 1;
+#endif
+
+template <int N>
+struct FixedSizeLu {
+  using Matrix = Eigen::Matrix<double, N, N>;
+  using Vector = Eigen::Matrix<double, N, 1>;
+  Eigen::PartialPivLU<Matrix> lu{Matrix::Identity()};
+
+  static FixedSizeLu& of(SUNLinearSolver solver) { return *static_cast<FixedSizeLu*>(solver->content); }
+  static SUNLinearSolver_Type type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
+  static SUNLinearSolver_ID id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
+  static int setup(SUNLinearSolver solver, SUNMatrix matrix) {
+    FixedSizeLu& self = of(solver);
+    self.lu.compute(Eigen::Map<const Matrix>(SUNDenseMatrix_Data(matrix)));
+    // A zero pivot: singular Newton matrix. Positive = recoverable (CVODE cuts the step),
+    // as SUNLinSol_Dense reports it.
+    const bool singular = !(self.lu.matrixLU().diagonal().cwiseAbs().minCoeff() > 0.0);
+    return singular ? kLinearSolverSingular : kLinearSolverSuccess;
+  }
+  static int solve(SUNLinearSolver solver, SUNMatrix, N_Vector x, N_Vector b, sunrealtype) {
+    Eigen::Map<Vector>(N_VGetArrayPointer(x)) =
+        of(solver).lu.solve(Eigen::Map<const Vector>(N_VGetArrayPointer(b)));
+    return kLinearSolverSuccess;
+  }
+  static int free(SUNLinearSolver solver) {
+    if (solver == nullptr) return kLinearSolverSuccess;
+    delete static_cast<FixedSizeLu*>(solver->content);
+    solver->content = nullptr;
+    SUNLinSolFreeEmpty(solver);
+    return kLinearSolverSuccess;
+  }
+  static SUNLinearSolver create(SUNContext context) {
+    SUNLinearSolver solver = SUNLinSolNewEmpty(context);
+    if (solver == nullptr) return nullptr;
+    solver->content = new FixedSizeLu();
+    solver->ops->gettype = &FixedSizeLu::type;
+    solver->ops->getid = &FixedSizeLu::id;
+    solver->ops->setup = &FixedSizeLu::setup;
+    solver->ops->solve = &FixedSizeLu::solve;
+    solver->ops->free = &FixedSizeLu::free;
+    return solver;
+  }
 };
 
 using ContextHandle = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
@@ -380,8 +442,13 @@ class CvodeIntegrator {
       y.reset(created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
       VectorView(N_VGetArrayPointer(y.get())) = y0;
       matrix.reset(created(SUNDenseMatrix(N, N, context.get()), "SUNDenseMatrix"));
-      linear_solver.reset(
-          created(SUNLinSol_Dense(y.get(), matrix.get(), context.get()), "SUNLinSol_Dense"));
+      if (options.linear_solver == CvodeLinearSolver::eigen_fixed_size_lu) {
+        linear_solver.reset(
+            created(detail::FixedSizeLu<N>::create(context.get()), "SUNLinSolNewEmpty"));
+      } else {
+        linear_solver.reset(
+            created(SUNLinSol_Dense(y.get(), matrix.get(), context.get()), "SUNLinSol_Dense"));
+      }
       cvode_memory.reset(created(CVodeCreate(CV_BDF, context.get()), "CVodeCreate"));
       void* const cvode = cvode_memory.get();
 #if SUNDIALS_VERSION_MAJOR < 7
