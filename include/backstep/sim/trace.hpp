@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -82,9 +83,20 @@ class CsvTraceFile final : public TraceSink {
   }
   void row(const std::vector<double>& values) override {
     if (values.size() != columns_) throw std::logic_error("CsvTraceFile: row width differs from header");
-    for (std::size_t i = 0; i < values.size(); ++i)
-      std::fprintf(file_, "%s%.12g", i ? "," : "", values[i]);
-    std::fputc('\n', file_);
+    // The same text as printf("%.12g"), several times faster: CSV formatting otherwise costs
+    // a quarter of a 10 s simulation.
+    char line[32 * 64];
+    char* end = line;
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      if (end + 32 > line + sizeof line) {
+        std::fwrite(line, 1, static_cast<std::size_t>(end - line), file_);
+        end = line;
+      }
+      if (i) *end++ = ',';
+      end = std::to_chars(end, end + 31, values[i], std::chars_format::general, 12).ptr;
+    }
+    *end++ = '\n';
+    std::fwrite(line, 1, static_cast<std::size_t>(end - line), file_);
   }
 
   /// Replaces the target with the complete trace.
