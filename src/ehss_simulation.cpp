@@ -246,7 +246,7 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   if (s.controller_kind == EhssControllerKind::pid) return run_pid(s, model, reference, sink);
   const EhssGains gains = normalized_gains(s.c, s.gamma, model.nominal_parameters());
   const GenericController generic(model, reference, gains);
-  if (s.controller == ControllerPath::dual_numbers)
+  if (s.controller_path == ControllerPath::dual_numbers)
     return run_with(s, generic, model, generic, sink);
   const ehss::FastController fast(model, reference, gains);
   return run_with(s, fast, model, generic, sink);

@@ -139,6 +139,13 @@ INSTANTIATE_TEST_SUITE_P(
                       Refusal{"--out a.csv --plant toy", "--plant"},
                       Refusal{"--out no/such/folder/a.csv", "--out"}));
 
+TEST_F(EhssSimCli, SaysWhichFlagIsMissingItsValue) {
+  const Result r = run("--rtol --duration 0.01 --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--rtol: is missing its value"), std::string::npos) << r.err;
+  EXPECT_EQ(files_in_folder(), 0u);
+}
+
 TEST_F(EhssSimCli, RefusesTheDurationFlagWhenNotPositive) {
   const Result r = run("--duration -2 --out a.csv", folder_);
   EXPECT_EQ(r.exit_code, 2);

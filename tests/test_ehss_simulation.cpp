@@ -21,7 +21,7 @@ SimulatedRun run(EhssCase reference_case, EhssPlantKind plant,
         ControllerPath controller = ControllerPath::closed_form, double duration_s = 0.0) {
   EhssScenario s = EhssScenario::defaults(reference_case);
   s.plant = plant;
-  s.controller = controller;
+  s.controller_path = controller;
   if (duration_s > 0.0) s.simulation.duration_s = duration_s;
   SimulatedRun r;
   r.result = run_ehss_simulation(s, r.trace);

@@ -46,6 +46,7 @@ CLI::Validator number_validator(bool allow_zero) {
   return CLI::Validator(
       [allow_zero](std::string& text) -> std::string {
         const std::optional<double> value = parse_number(text);
+        if (!value && text.rfind("--", 0) == 0) return "is missing its value (next came " + text + ")";
         if (!value) return "'" + text + "' is not a number";
         if (!std::isfinite(*value)) return "must be a finite number, got " + text;
         if (allow_zero ? !(*value >= 0.0) : !(*value > 0.0))
@@ -202,7 +203,7 @@ int main(int argc, char** argv) {
   for (int i = 0; i < 5; ++i) scenario.c[i] = gains[i];
   scenario.gamma = o.gamma;
   scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
-  scenario.controller = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
+  scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
   scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
   scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
   scenario.simulation.output_step_s = o.output_step_s;

@@ -44,7 +44,7 @@ struct EhssScenario {
   /// Adaptation rate: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom². γ = 0: no adaptation.
   double gamma = 1.0;
   EhssPlantKind plant = EhssPlantKind::real;
-  ControllerPath controller = ControllerPath::closed_form;
+  ControllerPath controller_path = ControllerPath::closed_form;  // for controller_kind tuning_functions
   /// The simulated plant's parameters.
   ehss::PhysicalParameters plant_parameters = ehss::PhysicalParameters::thesis_table_4_2();
   /// What the controller believes (its β, x3 and initial estimates): the thesis' "*" set.
