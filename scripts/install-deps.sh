@@ -21,5 +21,16 @@ fi
 python_packages=(numpy matplotlib)
 [ "${1:-}" = "--bench" ] && python_packages+=(casadi)
 for module in "${python_packages[@]}"; do
-  python3 -c "import $module" 2>/dev/null || python3 -m pip install --quiet "$module"
+  python3 -c "import $module" 2>/dev/null && continue
+  if python3 -m pip --version >/dev/null 2>&1; then
+    python3 -m pip install --quiet "$module"
+  elif [ "$module" != casadi ]; then
+    # Debian's own python3 without pip: its packaged numpy and matplotlib.
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "python3-$module"
+  else
+    echo "install-deps: pip is needed for casadi (the benchmarks' peer)" >&2
+    exit 1
+  fi
 done
