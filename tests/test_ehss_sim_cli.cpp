@@ -28,12 +28,20 @@ struct Result {
 // A leading "--as-nobody " runs it as user nobody (setpriv), for permission tests as root.
 Result run(std::string arguments, const fs::path& folder) {
   const fs::path err_file = folder / ".stderr";
+  std::string program = EHSS_SIM_PATH;
   std::string prefix;
   if (arguments.rfind("--as-nobody ", 0) == 0) {
     arguments.erase(0, 12);
     prefix = "setpriv --reuid=65534 --regid=65534 --clear-groups ";
+    // nobody may not reach the build tree (e.g. a checkout under /root): run a copy from the
+    // test's own folder in the temporary directory.
+    const fs::path copy = folder / "ehss_sim_for_nobody";
+    fs::copy_file(program, copy, fs::copy_options::overwrite_existing);
+    fs::permissions(copy, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                              fs::perms::others_read | fs::perms::others_exec);
+    program = copy.string();
   }
-  const std::string command = "cd '" + folder.string() + "' && " + prefix + "'" EHSS_SIM_PATH "' " +
+  const std::string command = "cd '" + folder.string() + "' && " + prefix + "'" + program + "' " +
                               arguments + " 2>'" + err_file.string() + "'";
   Result r;
   FILE* pipe = popen(command.c_str(), "r");
@@ -65,6 +73,9 @@ class EhssSimCli : public ::testing::Test {
               ("ehss_sim_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(folder_);
     fs::create_directories(folder_);
+    // Readable and searchable by other users whatever the umask (the nobody test needs it).
+    fs::permissions(folder_, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                                 fs::perms::others_read | fs::perms::others_exec);
   }
   void TearDown() override { fs::remove_all(folder_); }
   std::size_t files_in_folder() const {
