@@ -5,6 +5,11 @@
 // namespace backstep so that user code written as
 //     using std::sqrt;  return sqrt(x);
 // finds them by argument-dependent lookup for any nesting depth.
+//
+// Like double, a default-constructed Dual is uninitialized (Dual x{} or Dual x(0.0) is zero):
+// nested duals are large (Dual<Dual<Dual<double, 13>, 11>, 6> is 9 KB), and zero-filling and
+// copying them, not arithmetic, dominated the controller's time. The products and sums below
+// write into their result directly, without temporaries of the full type.
 #pragma once
 
 #include <array>
@@ -42,13 +47,13 @@ struct Dual {
   using Scalar = T;
   static constexpr int kDirections = N;
 
-  T v{};                  ///< value
-  std::array<T, N> d{};   ///< derivatives along the N seeded directions
+  T v;                  ///< value
+  std::array<T, N> d;   ///< derivatives along the N seeded directions
 
-  constexpr Dual() = default;
+  Dual() = default;  // uninitialized, like double
   /// A constant (all derivatives zero). Implicit so that literals mix with duals.
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual(const U& value) : v(static_cast<T>(value)) {}  // NOLINT(runtime/explicit)
+  constexpr Dual(const U& value) : v(static_cast<T>(value)), d{} {}  // NOLINT(runtime/explicit)
 
   /// The independent variable number `direction` (0-based) with the given value.
   static constexpr Dual variable(const T& value, int direction) {
@@ -67,17 +72,8 @@ struct Dual {
     for (int k = 0; k < N; ++k) d[k] -= b.d[k];
     return *this;
   }
-  constexpr Dual& operator*=(const Dual& b) {
-    for (int k = 0; k < N; ++k) d[k] = d[k] * b.v + v * b.d[k];
-    v *= b.v;
-    return *this;
-  }
-  constexpr Dual& operator/=(const Dual& b) {
-    const T inv = T(1) / b.v;
-    v *= inv;  // v is now a / b
-    for (int k = 0; k < N; ++k) d[k] = (d[k] - v * b.d[k]) * inv;
-    return *this;
-  }
+  Dual& operator*=(const Dual& b);
+  Dual& operator/=(const Dual& b);
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
   constexpr Dual& operator+=(const U& b) {
     v += b;
@@ -101,6 +97,83 @@ struct Dual {
   }
 };
 
+namespace detail {
+// Kernels writing into `out` at any nesting depth, with no temporary of the full type.
+// `out` must not alias an operand.
+
+// out = a · b
+template <class T>
+void assign_product(T& out, const T& a, const T& b);
+// out += a · b
+template <class T>
+void add_product(T& out, const T& a, const T& b) {
+  if constexpr (is_dual<T>::value) {
+    for (int k = 0; k < T::kDirections; ++k) {
+      add_product(out.d[k], a.d[k], b.v);
+      add_product(out.d[k], a.v, b.d[k]);
+    }
+    add_product(out.v, a.v, b.v);
+  } else {
+    out += a * b;
+  }
+}
+template <class T>
+void assign_product(T& out, const T& a, const T& b) {
+  if constexpr (is_dual<T>::value) {
+    for (int k = 0; k < T::kDirections; ++k) {
+      assign_product(out.d[k], a.d[k], b.v);
+      add_product(out.d[k], a.v, b.d[k]);
+    }
+    assign_product(out.v, a.v, b.v);
+  } else {
+    out = a * b;
+  }
+}
+// out = a ± b (sign = +1 or -1)
+template <class T>
+void assign_sum(T& out, const T& a, const T& b, double sign) {
+  if constexpr (is_dual<T>::value) {
+    for (int k = 0; k < T::kDirections; ++k) assign_sum(out.d[k], a.d[k], b.d[k], sign);
+    assign_sum(out.v, a.v, b.v, sign);
+  } else {
+    out = sign > 0 ? a + b : a - b;
+  }
+}
+// out = s · a for an arithmetic s
+template <class T>
+void assign_scaled(T& out, double s, const T& a) {
+  if constexpr (is_dual<T>::value) {
+    for (int k = 0; k < T::kDirections; ++k) assign_scaled(out.d[k], s, a.d[k]);
+    assign_scaled(out.v, s, a.v);
+  } else {
+    out = s * a;
+  }
+}
+}  // namespace detail
+
+// (a/b)' = (a' - (a/b) b') / b
+template <class T, int N>
+Dual<T, N>& Dual<T, N>::operator/=(const Dual& b) {
+  const T inverse = T(1.0) / b.v;
+  T scratch;
+  detail::assign_product(scratch, v, inverse);
+  v = scratch;  // a / b
+  for (int k = 0; k < N; ++k) {
+    detail::assign_product(scratch, v, b.d[k]);
+    d[k] -= scratch;
+    detail::assign_product(scratch, d[k], inverse);
+    d[k] = scratch;
+  }
+  return *this;
+}
+
+template <class T, int N>
+Dual<T, N>& Dual<T, N>::operator*=(const Dual& b) {
+  Dual product;
+  detail::assign_product(product, *this, b);
+  return *this = product;
+}
+
 // ---- value access ---------------------------------------------------------------------------
 
 /// The innermost (double) value of a possibly nested dual; identity for plain numbers.
@@ -118,7 +191,7 @@ constexpr double value_of(const T& x) {
 template <class T, int N>
 constexpr Dual<T, N> operator+(const Dual<T, N>& a) { return a; }
 template <class T, int N>
-constexpr Dual<T, N> operator-(const Dual<T, N>& a) {
+Dual<T, N> operator-(const Dual<T, N>& a) {
   Dual<T, N> r;
   r.v = -a.v;
   for (int k = 0; k < N; ++k) r.d[k] = -a.d[k];
@@ -126,38 +199,72 @@ constexpr Dual<T, N> operator-(const Dual<T, N>& a) {
 }
 
 template <class T, int N>
-constexpr Dual<T, N> operator+(Dual<T, N> a, const Dual<T, N>& b) { return a += b; }
+Dual<T, N> operator+(const Dual<T, N>& a, const Dual<T, N>& b) {
+  Dual<T, N> r;
+  detail::assign_sum(r, a, b, +1.0);
+  return r;
+}
 template <class T, int N>
-constexpr Dual<T, N> operator-(Dual<T, N> a, const Dual<T, N>& b) { return a -= b; }
+Dual<T, N> operator-(const Dual<T, N>& a, const Dual<T, N>& b) {
+  Dual<T, N> r;
+  detail::assign_sum(r, a, b, -1.0);
+  return r;
+}
 template <class T, int N>
-constexpr Dual<T, N> operator*(Dual<T, N> a, const Dual<T, N>& b) { return a *= b; }
+Dual<T, N> operator*(const Dual<T, N>& a, const Dual<T, N>& b) {
+  Dual<T, N> r;
+  detail::assign_product(r, a, b);
+  return r;
+}
 template <class T, int N>
-constexpr Dual<T, N> operator/(Dual<T, N> a, const Dual<T, N>& b) { return a /= b; }
+Dual<T, N> operator/(Dual<T, N> a, const Dual<T, N>& b) { return a /= b; }
 
 #define BACKSTEP_DUAL_PASSIVE_OPS(OP)                                                     \
   template <class T, int N, class U,                                                      \
             std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>            \
-  constexpr Dual<T, N> operator OP(Dual<T, N> a, const U& b) {                            \
-    return a OP## = b;                                                                    \
+  Dual<T, N> operator OP(Dual<T, N> a, const U& b) {                                      \
+    a OP## = b;                                                                           \
+    return a;                                                                             \
   }
 BACKSTEP_DUAL_PASSIVE_OPS(+)
 BACKSTEP_DUAL_PASSIVE_OPS(-)
-BACKSTEP_DUAL_PASSIVE_OPS(*)
 BACKSTEP_DUAL_PASSIVE_OPS(/)
 #undef BACKSTEP_DUAL_PASSIVE_OPS
 
 template <class T, int N, class U,
           std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
-constexpr Dual<T, N> operator+(const U& a, Dual<T, N> b) { return b += a; }
+Dual<T, N> operator*(const Dual<T, N>& a, const U& b) {
+  Dual<T, N> r;
+  if constexpr (std::is_arithmetic_v<U>) {
+    detail::assign_scaled(r, static_cast<double>(b), a);
+  } else {
+    r.v = a.v * b;
+    for (int k = 0; k < N; ++k) r.d[k] = a.d[k] * b;
+  }
+  return r;
+}
+
 template <class T, int N, class U,
           std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
-constexpr Dual<T, N> operator-(const U& a, const Dual<T, N>& b) { return -b + a; }
+Dual<T, N> operator+(const U& a, Dual<T, N> b) {
+  b += a;
+  return b;
+}
 template <class T, int N, class U,
           std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
-constexpr Dual<T, N> operator*(const U& a, Dual<T, N> b) { return b *= a; }
+Dual<T, N> operator-(const U& a, const Dual<T, N>& b) {
+  Dual<T, N> r = -b;
+  r += a;
+  return r;
+}
 template <class T, int N, class U,
           std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
-constexpr Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
+Dual<T, N> operator*(const U& a, const Dual<T, N>& b) {
+  return b * a;
+}
+template <class T, int N, class U,
+          std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int> = 0>
+Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
   Dual<T, N> r;
   r.v = T(a) / b.v;
   const T scale = -r.v / b.v;  // d(a/b) = -a/b² db
@@ -196,10 +303,10 @@ std::ostream& operator<<(std::ostream& os, const Dual<T, N>& a) {
 
 namespace detail {
 template <class T, int N>
-constexpr Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
+Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
   Dual<T, N> r;
   r.v = f;
-  for (int k = 0; k < N; ++k) r.d[k] = df * a.d[k];
+  for (int k = 0; k < N; ++k) assign_product(r.d[k], df, a.d[k]);
   return r;
 }
 }  // namespace detail
