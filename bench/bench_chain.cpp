@@ -1,15 +1,11 @@
 // Cost of the generic dual-number controller against the order n: a chain of integrators with one
-// unknown parameter per step (test::ParametricChain<n>), BM_ChainStep_Dual/n for n = 2..7.
+// unknown parameter per step (test::ParametricChain<n>), BM_ChainStep_Dual/n for n = 2..8.
 //
-// α_K is differentiated by evaluating level K-1 on duals over the 2K+1 variables it reads, so
-// the top level nests n-1 dual types of sizes 2k+2: one scalar is Π_k (2k+2) doubles, measured
-// with g++ 12 -O3 -march=native:
-//   n = 5:  0.19 ms per step
-//   n = 6:  6 ms per step, 16-32 MB of stack (overflows the default 8 MB)
-//   n = 7:  0.33 s per step, ~340 MB of stack
-//   n = 8:  29 s per step, ~6.1 GB of stack: beyond any use, so the sweep stops at n = 7
-// Compile time stays small (about 10 s per n). The timing loop runs on a thread with a 1 GiB
-// stack (reserved, touched only as deep as the recursion goes).
+// α_K reads 2K+1 variables, and level K is evaluated on nested duals over exactly those at every
+// layer, so the deepest level of an order-n controller is a nest of depth n-1 over 3 variables.
+// The cost still grows geometrically with n (the nested forward mode recomputes the symmetric
+// higher derivatives), and so does the stack: the timing loop runs on a thread with a 1 GiB
+// stack (reserved, touched only as deep as the recursion goes). Compile time stays ~10 s per n.
 #include <cstddef>
 #include <exception>
 #include <stdexcept>
@@ -27,7 +23,7 @@ namespace backstep::bench {
 namespace {
 
 constexpr int kSmallestChain = 2;
-constexpr int kLargestChain = 7;
+constexpr int kLargestChain = 8;
 constexpr std::size_t kChainStackBytes = std::size_t{1} << 30;
 
 // Runs body() to completion on a fresh thread with a stack of `bytes`; rethrows what it threw.

@@ -6,9 +6,12 @@
 // Numbering: the spec's steps are 1-based (z_1..z_n, α_0 = y_r); arrays here are 0-based, so
 // z[i] is z_{i+1} and the "level" K of the recursion computes the spec's α_K.
 //
-// Cost: α_K needs ∇α_{K-1}, which is obtained by evaluating level K-1 on Dual<S, N_{K-1}>, where
-// N_{K-1} counts only the variables α_{K-1} depends on (StrictFeedbackStructure). The top level
-// nests n-1 dual types; nothing is allocated on the heap.
+// Cost: α_K needs ∇α_{K-1}, obtained by evaluating level K-1 on nested duals. Every layer of
+// those duals differentiates only the N_{K-1} variables α_{K-1} depends on
+// (StrictFeedbackStructure): the results are then scattered into the caller's wider layers,
+// whose other components are identically zero. (Sizing only the outermost layer that way and
+// carrying the callers' layers through, the first design, cost 4x more on the EHSS.) Nothing
+// is allocated on the heap.
 #pragma once
 
 #include <array>
@@ -89,7 +92,8 @@ class TuningFunctionController {
     return out;
   }
 
-  /// The error coordinates z(v) at any scalar type: differentiate them by passing duals.
+  /// The error coordinates z(v). S is double, or nested duals every layer of which
+  /// differentiates all kVariables variables in order (as LyapunovFunction seeds them).
   template <class S>
   std::array<S, n> errors(const Variables<S>& v) const {
     std::array<S, n> z{};
@@ -98,10 +102,16 @@ class TuningFunctionController {
     if constexpr (n == 1) {
       z[0] = v[0] - compose_with_derivatives<n>(yr.data(), v[Structure::t_index]);
     } else {
-      Recursion<S, n - 1> below;
-      evaluate_level<n - 1>(v, yr, below);
-      for (int i = 0; i < n - 1; ++i) z[i] = below.z[i];
-      z[n - 1] = v[n - 1] - below.alpha;
+      // Level n-1 on layers restricted to α_{n-1}'s variables, scattered back into S.
+      constexpr int NA = Structure::alpha_variable_count(n - 1);
+      using R = typename UniformNest<nesting_depth<S>(), NA>::type;
+      static constexpr std::array<int, kVariables> map = alpha_slots(n - 1);
+      Variables<R> vr;
+      seed_restricted(v, map, vr);
+      Recursion<R, n - 1> below;
+      evaluate_level<n - 1>(vr, yr, below);
+      for (int i = 0; i < n - 1; ++i) z[i] = scatter<S>(below.z[i], map);
+      z[n - 1] = v[n - 1] - scatter<S>(below.alpha, map);
     }
     return z;
   }
@@ -131,6 +141,77 @@ class TuningFunctionController {
     S alpha{};                       // α_K
   };
 
+  // Nested duals of the same width N at every layer.
+  template <int Depth, int N>
+  struct UniformNest {
+    using type = Dual<typename UniformNest<Depth - 1, N>::type, N>;
+  };
+  template <int N>
+  struct UniformNest<0, N> {
+    using type = double;
+  };
+  template <class S>
+  static constexpr int nesting_depth() {
+    if constexpr (is_dual<S>::value) {
+      return 1 + nesting_depth<typename S::Scalar>();
+    } else {
+      return 0;
+    }
+  }
+
+  // The independent variable `value` seeded at `slot` in every layer of R.
+  template <class R>
+  static R seeded(double value, int slot) {
+    if constexpr (is_dual<R>::value) {
+      R x(seeded<typename R::Scalar>(value, slot));
+      x.d[slot] = typename R::Scalar(1.0);
+      return x;
+    } else {
+      (void)slot;
+      return value;
+    }
+  }
+
+  // v (pure variables) re-seeded on restricted layers: variable m at slot[m] of every layer,
+  // or a constant where slot[m] < 0 (the level does not depend on it).
+  template <class S, class R>
+  static void seed_restricted(const Variables<S>& v, const std::array<int, kVariables>& slot,
+                              Variables<R>& vr) {
+    for (int m = 0; m < kVariables; ++m)
+      vr[m] = slot[m] >= 0 ? seeded<R>(value_of(v[m]), slot[m]) : R(value_of(v[m]));
+  }
+
+  // A value on restricted layers written onto the wider layers of Full: component s of every
+  // layer of Full is component map[s] of the restricted value, or zero where map[s] < 0.
+  template <class Full, class Restricted, std::size_t W>
+  static Full scatter(const Restricted& r, const std::array<int, W>& map) {
+    if constexpr (is_dual<Full>::value) {
+      static_assert(Full::kDirections == static_cast<int>(W), "scatter: map width");
+      using Inner = typename Full::Scalar;
+      Full f;
+      f.v = scatter<Inner>(r.v, map);
+      for (std::size_t s = 0; s < W; ++s)
+        f.d[s] = map[s] >= 0 ? scatter<Inner>(r.d[map[s]], map) : Inner(0.0);
+      return f;
+    } else {
+      static_assert(!is_dual<Restricted>::value, "scatter: depths differ");
+      (void)map;
+      return r;
+    }
+  }
+
+  // For a level K whose scalar's layers differentiate α_K's variables: slot of α_K's s-th
+  // variable among α_{K-1}'s (-1 if α_{K-1} does not depend on it).
+  static constexpr std::array<int, Structure::alpha_variable_count(n)> widening_map(int k) {
+    std::array<int, Structure::alpha_variable_count(n)> map{};
+    for (auto& entry : map) entry = -1;
+    for (int m = 0; m < kVariables; ++m) {
+      const int outer = Structure::alpha_slot(k, m);
+      if (outer >= 0) map[outer] = Structure::alpha_slot(k - 1, m);
+    }
+    return map;
+  }
+
   // Slots of the variables α_k depends on, as a table (-1: partial identically zero).
   static constexpr std::array<int, kVariables> alpha_slots(int k) {
     std::array<int, kVariables> slots{};
@@ -139,6 +220,7 @@ class TuningFunctionController {
   }
 
   // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S.
+  // S is double (K = n) or nested duals whose every layer differentiates α_K's variables.
   template <int K, class S>
   void evaluate_level(const Variables<S>& v, const ReferenceDerivatives& yr,
                       Recursion<S, K>& out) const {
@@ -147,29 +229,42 @@ class TuningFunctionController {
     constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
     constexpr int NA = Structure::alpha_variable_count(kPrevious);
     static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
-    using D = Dual<S, NA>;
+    // Level K-1 runs on R: one more layer than S, every layer over α_{K-1}'s variables.
+    using R = typename UniformNest<nesting_depth<S>() + 1, NA>::type;
+    using RS = typename R::Scalar;
+    static constexpr auto full_widening = widening_map(K);
+    static constexpr std::array<int, Structure::alpha_variable_count(K)> widening = [] {
+      std::array<int, Structure::alpha_variable_count(K)> map{};
+      for (std::size_t s = 0; s < map.size(); ++s) map[s] = full_widening[s];
+      return map;
+    }();
+    auto widen = [](const RS& restricted) { return scatter<S>(restricted, widening); };
 
     // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
-    Variables<D> vd;
-    for (int m = 0; m < kVariables; ++m) {
-      vd[m] = D(v[m]);
-      if (slot[m] >= 0) vd[m].d[slot[m]] = S(1.0);
-    }
-    D a;
+    Variables<R> vr;
+    seed_restricted(v, slot, vr);
+    R a_restricted;
     std::array<S, q> tau_previous{};
     if constexpr (K == 1) {
-      a = compose_with_derivatives<n>(yr.data(), vd[Structure::t_index]);
+      a_restricted = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
     } else {
-      Recursion<D, K - 1> inner;
-      evaluate_level<K - 1>(vd, yr, inner);
-      a = inner.alpha;
-      for (int k = 0; k < K - 1; ++k) out.z[k] = inner.z[k].v;
+      Recursion<R, K - 1> inner;
+      evaluate_level<K - 1>(vr, yr, inner);
+      a_restricted = inner.alpha;
+      for (int k = 0; k < K - 1; ++k) out.z[k] = widen(inner.z[k].v);
       for (int j = 0; j < q; ++j) {
-        tau_previous[j] = inner.tau[j].v;
-        out.z_dalpha_dtheta[j] = inner.z_dalpha_dtheta[j].v;
+        tau_previous[j] = widen(inner.tau[j].v);
+        out.z_dalpha_dtheta[j] = widen(inner.z_dalpha_dtheta[j].v);
       }
-      for (int k = 0; k < r; ++k) out.rho_dot[k] = inner.rho_dot[k].v;
+      for (int k = 0; k < r; ++k) out.rho_dot[k] = widen(inner.rho_dot[k].v);
     }
+    // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
+    struct Widened {
+      S v;
+      std::array<S, NA> d;
+    } a;
+    a.v = widen(a_restricted.v);
+    for (int j = 0; j < NA; ++j) a.d[j] = widen(a_restricted.d[j]);
     auto partial = [&a](int m) -> const S& { return a.d[slot[m]]; };
 
     // --- plant functions at S ---------------------------------------------------------------
