@@ -200,12 +200,18 @@ TEST_P(EhssControllers, ClosedFormEqualsDualNumbersAtRandomStates) {
 }
 INSTANTIATE_TEST_SUITE_P(StepAndSine, EhssControllers, ::testing::Values(0, 1));
 
+// c = 1, Γ = I, γ = 1: valid gains whose values do not matter to the test.
+FastController::Gains unit_gains() {
+  FastController::Gains gains;
+  gains.c.setOnes();
+  gains.Gamma.setIdentity();
+  gains.gamma.setOnes();
+  return gains;
+}
+
 TEST(EhssFastController, RejectsFullGammaAndInvalidGains) {
   const ControllerModel model(kTable.nominal(), Scaling{});
-  FastController::Gains gains;
-  gains.c << 1, 1, 1, 1, 1;
-  gains.Gamma.setIdentity();
-  gains.gamma << 1, 1, 1;
+  const FastController::Gains gains = unit_gains();
   EXPECT_NO_THROW(FastController(model, ConstantReference{}, gains));
   auto full = gains;
   full.Gamma(0, 1) = full.Gamma(1, 0) = 0.1;
@@ -217,11 +223,7 @@ TEST(EhssFastController, RejectsFullGammaAndInvalidGains) {
 
 TEST(EhssFastController, ReportsTheModelDomainInsteadOfNaN) {
   const ControllerModel model(kTable.nominal(), Scaling{});
-  FastController::Gains gains;
-  gains.c << 1, 1, 1, 1, 1;
-  gains.Gamma.setIdentity();
-  gains.gamma << 1, 1, 1;
-  const FastController fast(model, ConstantReference{}, gains);
+  const FastController fast(model, ConstantReference{}, unit_gains());
   const auto x = model.to_model(PhysicalState(0, 0, 1.01 * kTable.supply_pressure_pa, 0, 0));
   EXPECT_THROW(fast.evaluate(x, model.nominal_parameters().extended_theta(), model.nominal_parameters().rho(), 0.0),
                ModelDomainError);
