@@ -119,33 +119,37 @@ SineClosedLoop::Vector mid_sine_run_closed_loop_state() {
   return sine_case().loop.pack(in.x, in.theta_hat, in.rho_hat);  // Q does not enter ẏ
 }
 
-void BM_EhssClosedLoopRhs_Ours(benchmark::State& state) {
-  const SineClosedLoop& loop = sine_case().loop;
-  SineClosedLoop::Vector y = mid_sine_run_closed_loop_state(), ydot;
+// Times call(t, y) at the mid-run closed-loop state, counting heap allocations.
+template <class Call>
+void run_closed_loop_calls(benchmark::State& state, Call&& call) {
+  SineClosedLoop::Vector y = mid_sine_run_closed_loop_state();
   double t = mid_sine_run_inputs().t;
   const std::uint64_t allocations_before = heap_allocations();
   for (auto _ : state) {
     benchmark::DoNotOptimize(y);
     benchmark::DoNotOptimize(t);
-    benchmark::DoNotOptimize(loop.rhs(t, y, ydot));
-    benchmark::DoNotOptimize(ydot);
+    call(t, y);
   }
   report_heap_allocations_per_step(state, allocations_before);
+}
+
+void BM_EhssClosedLoopRhs_Ours(benchmark::State& state) {
+  const SineClosedLoop& loop = sine_case().loop;
+  SineClosedLoop::Vector ydot;
+  run_closed_loop_calls(state, [&](double t, const SineClosedLoop::Vector& y) {
+    benchmark::DoNotOptimize(loop.rhs(t, y, ydot));
+    benchmark::DoNotOptimize(ydot);
+  });
 }
 BENCHMARK(BM_EhssClosedLoopRhs_Ours);
 
 void BM_EhssClosedLoopRhs_CasadiPeer(benchmark::State& state) {
 #if BACKSTEP_HAVE_CASADI_PEER
-  SineClosedLoop::Vector y = mid_sine_run_closed_loop_state(), ydot;
-  double t = mid_sine_run_inputs().t;
-  const std::uint64_t allocations_before = heap_allocations();
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(y);
-    benchmark::DoNotOptimize(t);
+  SineClosedLoop::Vector ydot;
+  run_closed_loop_calls(state, [&](double t, const SineClosedLoop::Vector& y) {
     casadi_peer::closed_loop_rhs(t, y.data(), ydot.data());
     benchmark::DoNotOptimize(ydot);
-  }
-  report_heap_allocations_per_step(state, allocations_before);
+  });
 #else
   state.SkipWithError("CasADi not installed: python3 -m pip install casadi, then reconfigure");
 #endif
@@ -154,17 +158,11 @@ BENCHMARK(BM_EhssClosedLoopRhs_CasadiPeer);
 
 void BM_EhssClosedLoopJacobian_CasadiPeer(benchmark::State& state) {
 #if BACKSTEP_HAVE_CASADI_PEER
-  SineClosedLoop::Vector y = mid_sine_run_closed_loop_state();
   Eigen::Matrix<double, SineClosedLoop::kStates, SineClosedLoop::kStates> jacobian;
-  double t = mid_sine_run_inputs().t;
-  const std::uint64_t allocations_before = heap_allocations();
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(y);
-    benchmark::DoNotOptimize(t);
+  run_closed_loop_calls(state, [&](double t, const SineClosedLoop::Vector& y) {
     casadi_peer::closed_loop_jacobian(t, y.data(), jacobian.data());
     benchmark::DoNotOptimize(jacobian);
-  }
-  report_heap_allocations_per_step(state, allocations_before);
+  });
 #else
   state.SkipWithError("CasADi not installed: python3 -m pip install casadi, then reconfigure");
 #endif

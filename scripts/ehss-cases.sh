@@ -5,9 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-results}"
-bash scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
-cmake --build build -j "$(nproc)" --target ehss_sim
+bash scripts/build.sh ehss_sim
 mkdir -p "$out"
 for case in step sine; do
   ./build/apps/ehss_sim/ehss_sim --case "$case" --out "$out/ehss_$case.csv"

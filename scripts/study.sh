@@ -5,9 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-results/study}"
-bash scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
-cmake --build build -j "$(nproc)" --target ehss_sim
+bash scripts/build.sh ehss_sim
 ./build/apps/ehss_sim/ehss_sim study --out "$out" --jobs "$(nproc)"
 python3 tools/plot_study.py "$out"
 echo "study: tables (summary.md, robustness.md) and figures in $out/"

@@ -2,7 +2,5 @@
 # Installs the dependencies, builds everything in build/ and runs the whole test suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
-cmake --build build -j "$(nproc)"
+bash scripts/build.sh
 ctest --test-dir build --output-on-failure -j "$(nproc)"

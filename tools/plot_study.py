@@ -20,21 +20,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from plot_trace import read_trace, save  # noqa: E402
+
 
 def load(path):
-    lines = path.read_text().splitlines()
-    if any(line.startswith("#") for line in lines):
-        return None  # a partial trace (failed run): shown as missing, never plotted
-    names = lines[0].split(",")
-    data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
-    return {name: data[:, k] for k, name in enumerate(names)}
-
-
-def save(fig, path):
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    print(f"wrote {path}")
+    """A trace's columns, or None for a failed (partial) or unreadable one: shown as missing."""
+    return read_trace(path)[0]
 
 
 def overlay(study, case, runs, title, out):

@@ -18,21 +18,29 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def load(path):
-    """Columns of a trace as a dict of numpy arrays; refuses partial or non-finite traces."""
+def read_trace(path):
+    """(columns as a dict of numpy arrays, None) or (None, why it cannot be plotted)."""
     text = pathlib.Path(path).read_text().splitlines()
     comments = [line for line in text if line.startswith("#")]
     if comments:
-        sys.exit(f"plot_trace: {path} is marked partial: {comments[-1]}")
+        return None, f"{path} is marked partial: {comments[-1]}"
     if len(text) < 3:
-        sys.exit(f"plot_trace: {path} has no rows")
+        return None, f"{path} has no rows"
     names = text[0].split(",")
     data = np.loadtxt(text[1:], delimiter=",", ndmin=2)
     if data.shape[1] != len(names):
-        sys.exit(f"plot_trace: {path}: {data.shape[1]} values per row, {len(names)} columns")
+        return None, f"{path}: {data.shape[1]} values per row, {len(names)} columns"
     if not np.all(np.isfinite(data)):
-        sys.exit(f"plot_trace: {path} contains non-finite values")
-    return {name: data[:, k] for k, name in enumerate(names)}
+        return None, f"{path} contains non-finite values"
+    return {name: data[:, k] for k, name in enumerate(names)}, None
+
+
+def load(path):
+    """Columns of a trace; refuses partial or non-finite traces."""
+    trace, problem = read_trace(path)
+    if trace is None:
+        sys.exit(f"plot_trace: {problem}")
+    return trace
 
 
 def save(fig, path):

@@ -202,12 +202,13 @@ class TuningFunctionController {
 
   // For a level K whose scalar's layers differentiate α_K's variables: slot of α_K's s-th
   // variable among α_{K-1}'s (-1 if α_{K-1} does not depend on it).
-  static constexpr std::array<int, Structure::alpha_variable_count(n)> widening_map(int k) {
-    std::array<int, Structure::alpha_variable_count(n)> map{};
+  template <int K>
+  static constexpr std::array<int, Structure::alpha_variable_count(K)> widening_map() {
+    std::array<int, Structure::alpha_variable_count(K)> map{};
     for (auto& entry : map) entry = -1;
     for (int m = 0; m < kVariables; ++m) {
-      const int outer = Structure::alpha_slot(k, m);
-      if (outer >= 0) map[outer] = Structure::alpha_slot(k - 1, m);
+      const int outer = Structure::alpha_slot(K, m);
+      if (outer >= 0) map[outer] = Structure::alpha_slot(K - 1, m);
     }
     return map;
   }
@@ -232,12 +233,7 @@ class TuningFunctionController {
     // Level K-1 runs on R: one more layer than S, every layer over α_{K-1}'s variables.
     using R = typename UniformNest<nesting_depth<S>() + 1, NA>::type;
     using RS = typename R::Scalar;
-    static constexpr auto full_widening = widening_map(K);
-    static constexpr std::array<int, Structure::alpha_variable_count(K)> widening = [] {
-      std::array<int, Structure::alpha_variable_count(K)> map{};
-      for (std::size_t s = 0; s < map.size(); ++s) map[s] = full_widening[s];
-      return map;
-    }();
+    static constexpr auto widening = widening_map<K>();
     auto widen = [](const RS& restricted) { return scatter<S>(restricted, widening); };
 
     // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Installs the dependencies and builds the given targets (all by default) in build/ (Release).
+#   scripts/build.sh [TARGET ...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install-deps.sh
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+if [ $# -eq 0 ]; then
+  cmake --build build -j "$(nproc)"
+else
+  cmake --build build -j "$(nproc)" --target "$@"
+fi
