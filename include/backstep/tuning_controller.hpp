@@ -82,7 +82,8 @@ class TuningFunctionController {
     evaluate_level<n>(v, yr, top);
     out.u = top.alpha;
     for (int i = 0; i < n; ++i) out.z(i) = top.z[i];
-    multiply_gamma(top.tau, out.theta_hat_dot);
+    out.theta_hat_dot.setZero();  // entries of parameters that enter no step stay zero
+    multiply_gamma<n>(top.tau, out.theta_hat_dot);
     for (int k = 0; k < r; ++k) out.rho_hat_dot(k) = top.rho_dot[k];
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
@@ -131,15 +132,28 @@ class TuningFunctionController {
   // form where the reference has one), composed onto the duals in t at every depth.
   using ReferenceDerivatives = std::array<double, n + 1>;
 
-  // What the recursion carries from level K to level K+1, at scalar S.
+  // What the recursion carries from level K to level K+1, at scalar S. Entries that are
+  // identically zero by the plant's structure are left unset and never read: τ_K[j] unless
+  // tau_active<K>(j), z_dalpha_dtheta[j] unless z_dalpha_active<K>(j), and rho_dot[k] of
+  // unknown steps above K.
   template <class S, int K>
   struct Recursion {
-    std::array<S, K> z{};            // z_1..z_K
-    std::array<S, q> tau{};          // τ_K
-    std::array<S, q> z_dalpha_dtheta{};  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂
-    std::array<S, r> rho_dot{};      // dϱ̂_k/dt for unknown steps k ≤ K (others unset)
-    S alpha{};                       // α_K
+    std::array<S, K> z;                // z_1..z_K
+    std::array<S, q> tau;              // τ_K
+    std::array<S, q> z_dalpha_dtheta;  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂
+    std::array<S, r> rho_dot;          // dϱ̂_k/dt for unknown steps k ≤ K
+    S alpha;                           // α_K
   };
+  // τ_K[j] (and w_K[j]) ≢ 0.
+  template <int K>
+  static constexpr bool tau_active(int j) {
+    return Structure::regressor_active(K, j);
+  }
+  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂_j ≢ 0: α_{K-1} depends on Θ̂_j (the sets grow with k).
+  template <int K>
+  static constexpr bool z_dalpha_active(int j) {
+    return K >= 2 && Structure::alpha_depends_on(K - 1, Structure::theta_offset + j);
+  }
 
   // Nested duals of the same width N at every layer.
   template <int Depth, int N>
@@ -240,7 +254,7 @@ class TuningFunctionController {
     Variables<R> vr;
     seed_restricted(v, slot, vr);
     R a_restricted;
-    std::array<S, q> tau_previous{};
+    std::array<S, q> tau_previous;  // τ_{K-1}, where tau_active<K-1>
     if constexpr (K == 1) {
       a_restricted = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
     } else {
@@ -249,10 +263,12 @@ class TuningFunctionController {
       a_restricted = inner.alpha;
       for (int k = 0; k < K - 1; ++k) out.z[k] = widen(inner.z[k].v);
       for (int j = 0; j < q; ++j) {
-        tau_previous[j] = widen(inner.tau[j].v);
-        out.z_dalpha_dtheta[j] = widen(inner.z_dalpha_dtheta[j].v);
+        if (tau_active<K - 1>(j)) tau_previous[j] = widen(inner.tau[j].v);
+        if (z_dalpha_active<K - 1>(j)) out.z_dalpha_dtheta[j] = widen(inner.z_dalpha_dtheta[j].v);
       }
-      for (int k = 0; k < r; ++k) out.rho_dot[k] = widen(inner.rho_dot[k].v);
+      for (int k = 0; k < i; ++k)
+        if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0)
+          out.rho_dot[k_rho] = widen(inner.rho_dot[k_rho].v);
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
     struct Widened {
@@ -274,10 +290,13 @@ class TuningFunctionController {
 
     // w_K = [φ_K; 0] - Σ_{k<K} ∂a/∂x_k F_k  [+ β_{K-1} z_{K-1} e(b_{K-1})]
     // ζ_K = -∂a/∂t - Σ_{k<K} ∂a/∂x_k f_k - Σ_{k∈U,k<K} ∂a/∂ϱ̂_k ϱ̇_k  [+ β_{K-1} z_{K-1}]
-    std::array<S, q> w{};
+    std::array<S, q> w;  // where tau_active<K>
     {
       const std::array<S, p> phi = plant_.phi(i, x);
-      for (int j = 0; j < p; ++j) w[j] = phi[j];
+      for (int j = 0; j < p; ++j)
+        if (tau_active<K>(j)) w[j] = phi[j];
+      for (int j = p; j < q; ++j)
+        if (tau_active<K>(j)) w[j] = S(0.0);
     }
     S zeta = -partial(Structure::t_index);
     S beta_previous{};
@@ -314,19 +333,32 @@ class TuningFunctionController {
     }
 
     // τ_K = τ_{K-1} + w_K z_K
-    for (int j = 0; j < q; ++j) out.tau[j] = tau_previous[j] + w[j] * z;
+    for (int j = 0; j < q; ++j) {
+      if (!tau_active<K>(j)) continue;
+      if (tau_active<K - 1>(j)) {
+        out.tau[j] = tau_previous[j];
+        detail::add_product(out.tau[j], w[j], z);
+      } else {
+        detail::assign_product(out.tau[j], w[j], z);
+      }
+    }
 
     // ᾱ_K = -c_K z_K - ζ_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
     S alpha_bar = -gains_.c(i) * z - zeta;
-    for (int j = 0; j < q; ++j) alpha_bar -= w[j] * theta_hat(j);
-    std::array<S, q> gamma_tau{};
-    std::array<S, q> gamma_w{};
-    multiply_gamma(out.tau, gamma_tau);
-    multiply_gamma(w, gamma_w);
+    for (int j = 0; j < q; ++j)
+      if (tau_active<K>(j)) alpha_bar -= w[j] * theta_hat(j);
+    std::array<S, q> gamma_tau;
+    multiply_gamma<K>(out.tau, gamma_tau);
     for (int j = 0; j < q; ++j) {
       const int m = Structure::theta_offset + j;
-      if (slot[m] >= 0) alpha_bar += partial(m) * gamma_tau[j];
-      if constexpr (K >= 3) alpha_bar += out.z_dalpha_dtheta[j] * gamma_w[j];
+      if (slot[m] >= 0) detail::add_product(alpha_bar, partial(m), gamma_tau[j]);
+    }
+    if constexpr (K >= 3) {
+      std::array<S, q> gamma_w;
+      multiply_gamma<K>(w, gamma_w);
+      for (int j = 0; j < q; ++j)
+        if (z_dalpha_active<K - 1>(j))
+          detail::add_product(alpha_bar, out.z_dalpha_dtheta[j], gamma_w[j]);
     }
 
     // α_K = ᾱ_K / β_K, or ϱ̂_K ᾱ_K / β_K with dϱ̂_K/dt = -γ_K s_K ᾱ_K z_K for unknown b_K
@@ -342,21 +374,30 @@ class TuningFunctionController {
     // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
     if constexpr (K >= 2) {
       for (int j = 0; j < q; ++j) {
-        const int m = Structure::theta_offset + j;
-        if (slot[m] >= 0) out.z_dalpha_dtheta[j] += z * partial(m);
+        if (!z_dalpha_active<K>(j)) continue;
+        const S& dadtheta = partial(Structure::theta_offset + j);
+        if (z_dalpha_active<K - 1>(j)) {
+          detail::add_product(out.z_dalpha_dtheta[j], z, dadtheta);
+        } else {
+          detail::assign_product(out.z_dalpha_dtheta[j], z, dadtheta);
+        }
       }
     }
   }
 
-  template <class S, class Out>
+  // out = Γ in, reading only the entries of `in` where tau_active<K>. With a diagonal Γ only
+  // those entries of `out` are written; with a full Γ all are.
+  template <int K, class S, class Out>
   void multiply_gamma(const std::array<S, q>& in, Out& out) const {
     if (gamma_is_diagonal_) {
-      for (int j = 0; j < q; ++j) out[j] = gains_.Gamma(j, j) * in[j];
+      for (int j = 0; j < q; ++j)
+        if (tau_active<K>(j)) out[j] = gains_.Gamma(j, j) * in[j];
       return;
     }
     for (int j = 0; j < q; ++j) {
       S sum(0.0);
-      for (int l = 0; l < q; ++l) sum += gains_.Gamma(j, l) * in[l];
+      for (int l = 0; l < q; ++l)
+        if (tau_active<K>(l)) sum += gains_.Gamma(j, l) * in[l];
       out[j] = sum;
     }
   }
