@@ -82,12 +82,12 @@ TEST(Dual, NestedDualsGiveSecondAndThirdDerivatives) {
   const double g = e, g1 = e * c, g2 = e * (c * c - s), g3 = e * (c * c * c - 3 * s * c - c);
   const double h = t * t * t, h1 = 3 * t * t, h2 = 6 * t, h3 = 6;
   expect_relative(f.v.v.v, g * h);
-  expect_relative(f.d[0].v.v, g1 * h + g * h1);
-  expect_relative(f.d[0].d[0].v, g2 * h + 2 * g1 * h1 + g * h2, 16 * kTight);
-  expect_relative(f.d[0].d[0].d[0], g3 * h + 3 * g2 * h1 + 3 * g1 * h2 + g * h3, 32 * kTight);
+  expect_relative(f.derivative(0).v.v, g1 * h + g * h1);
+  expect_relative(f.derivative(0).derivative(0).v, g2 * h + 2 * g1 * h1 + g * h2, 16 * kTight);
+  expect_relative(f.derivative(0).derivative(0).d[0], g3 * h + 3 * g2 * h1 + 3 * g1 * h2 + g * h3, 32 * kTight);
   // Symmetric paths through the nest agree.
-  EXPECT_DOUBLE_EQ(f.d[0].v.v, f.v.d[0].v);
-  EXPECT_DOUBLE_EQ(f.d[0].v.v, f.v.v.d[0]);
+  EXPECT_DOUBLE_EQ(f.derivative(0).v.v, f.v.derivative(0).v);
+  EXPECT_DOUBLE_EQ(f.derivative(0).v.v, f.v.v.d[0]);
 }
 
 TEST(Dual, NestedMixedPartialsOfTwoVariables) {
@@ -99,12 +99,53 @@ TEST(Dual, NestedMixedPartialsOfTwoVariables) {
   const Outer y = Outer::variable(Inner::variable(yv, 1), 1);
   const Outer f = x * x * y + sqrt(x * y);
   const double r = std::sqrt(xv * yv);
-  expect_relative(f.d[0].v, 2 * xv * yv + 0.5 * yv / r);
-  expect_relative(f.d[1].v, xv * xv + 0.5 * xv / r);
-  expect_relative(f.d[0].d[0], 2 * yv - 0.25 * yv * yv / (r * r * r), 8 * kTight);
-  expect_relative(f.d[1].d[1], -0.25 * xv * xv / (r * r * r), 8 * kTight);
-  expect_relative(f.d[0].d[1], 2 * xv + 0.25 / r, 8 * kTight);
-  EXPECT_DOUBLE_EQ(f.d[0].d[1], f.d[1].d[0]);
+  expect_relative(f.derivative(0).v, 2 * xv * yv + 0.5 * yv / r);
+  expect_relative(f.derivative(1).v, xv * xv + 0.5 * xv / r);
+  expect_relative(f.derivative(0).d[0], 2 * yv - 0.25 * yv * yv / (r * r * r), 8 * kTight);
+  expect_relative(f.derivative(1).d[1], -0.25 * xv * xv / (r * r * r), 8 * kTight);
+  expect_relative(f.derivative(0).d[1], 2 * xv + 0.25 / r, 8 * kTight);
+  EXPECT_DOUBLE_EQ(f.derivative(0).d[1], f.derivative(1).d[0]);
+}
+
+TEST(Dual, SparseNestedLayersHoldOnlyNonzeroComponents) {
+  // f(x, y; c) = c x + y² + x/y with c constant, on Dual<Dual<double, 3>, 3>: direction 2 is
+  // never seeded, so no layer may hold it, and every held component must be exact.
+  using Inner = Dual<double, 3>;
+  using Outer = Dual<Inner, 3>;
+  const double xv = 0.9, yv = -1.6, cv = 2.2;
+  const Outer x = Outer::variable(Inner::variable(xv, 0), 0);
+  const Outer y = Outer::variable(Inner::variable(yv, 1), 1);
+  const Outer c(cv);
+  EXPECT_FALSE(c.has_derivative(0));
+  const Outer f = c * x + y * y + x / y;
+  EXPECT_TRUE(f.has_derivative(0));
+  EXPECT_TRUE(f.has_derivative(1));
+  EXPECT_FALSE(f.has_derivative(2));
+  EXPECT_EQ(f.derivative(2).v, 0.0);
+  expect_relative(f.v.v, cv * xv + yv * yv + xv / yv);
+  expect_relative(f.derivative(0).v, cv + 1.0 / yv);
+  expect_relative(f.derivative(1).v, 2.0 * yv - xv / (yv * yv));
+  expect_relative(f.derivative(0).d[0], 0.0);
+  expect_relative(f.derivative(0).d[1], -1.0 / (yv * yv));
+  expect_relative(f.derivative(1).d[1], 2.0 + 2.0 * xv / (yv * yv * yv));
+  EXPECT_EQ(f.derivative(1).d[2], 0.0);
+
+  // The same function with c seeded too: the x, y components must not change.
+  const Outer c_seeded = Outer::variable(Inner::variable(cv, 2), 2);
+  const Outer g = c_seeded * x + y * y + x / y;
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) EXPECT_DOUBLE_EQ(g.derivative(i).d[j], f.derivative(i).d[j]);
+  expect_relative(g.derivative(2).d[0], 1.0);  // ∂²g/∂c∂x
+
+  // Copies, in-place sums over disjoint held sets and negation keep exactly the held set.
+  Outer h = c;  // constant
+  h += y;
+  h -= x;
+  const Outer k = -h;
+  EXPECT_FALSE(k.has_derivative(2));
+  EXPECT_EQ(k.derivative(0).v, 1.0);
+  EXPECT_EQ(k.derivative(1).v, -1.0);
+  expect_relative(k.v.v, -(cv + yv - xv));
 }
 
 TEST(Dual, ComparisonsUseValuesAndValueOfStripsNesting) {

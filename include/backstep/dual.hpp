@@ -10,11 +10,19 @@
 // nested duals are large (Dual<Dual<Dual<double, 13>, 11>, 6> is 9 KB), and zero-filling and
 // copying them, not arithmetic, dominated the controller's time. The products and sums below
 // write into their result directly, without temporaries of the full type.
+//
+// Nested layers are structurally sparse. A layer whose components are themselves duals records
+// which d_k it holds (`has_derivative(k)`); the others are zero and their storage is left
+// unwritten, so a constant or a value of few variables costs only what it uses to copy, add and
+// multiply (on the EHSS controller most higher-order components are identically zero). Read
+// nested components through derivative(k), or check has_derivative(k) before reading d[k].
+// Innermost layers, Dual<double, N>, hold every d_k and are plain dense vectors.
 #pragma once
 
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <ostream>
 #include <type_traits>
 
@@ -39,65 +47,164 @@ struct is_passive_of<U, Dual<T, N>>
     : std::bool_constant<std::is_same_v<U, T> || is_passive_of<U, T>::value> {};
 template <class U, class D>
 inline constexpr bool is_passive_of_v = is_passive_of<std::decay_t<U>, D>::value;
+
+// A set of directions 0..N-1 as bits.
+template <int N>
+using DirectionMask = std::conditional_t<(N <= 32), std::uint32_t, std::uint64_t>;
+template <int N>
+constexpr DirectionMask<N> all_directions() {
+  using M = DirectionMask<N>;
+  return N == 8 * static_cast<int>(sizeof(M)) ? ~M(0) : static_cast<M>((M(1) << N) - 1);
+}
+inline int lowest_set_bit(std::uint64_t mask) {
+#if defined(__GNUC__) || defined(__clang__)
+  return __builtin_ctzll(mask);
+#else
+  int k = 0;
+  while (!(mask & 1u)) {
+    mask >>= 1;
+    ++k;
+  }
+  return k;
+#endif
+}
+
+// Storage of Dual<T, N>: dense for arithmetic T; for nested T it also records which d_k are
+// held, and copies only those.
+template <class T, int N, bool Nested = is_dual<T>::value>
+struct DualStorage {
+  T v;
+  std::array<T, N> d;
+};
+template <class T, int N>
+struct DualStorage<T, N, true> {
+  static_assert(N <= 64, "Dual: a nested layer has at most 64 directions");
+  T v;
+  std::array<T, N> d;
+  DirectionMask<N> active;  // bit k set: d[k] is held; clear: d_k = 0, d[k] unspecified
+
+  DualStorage() = default;
+  DualStorage(const DualStorage& other) : v(other.v), active(other.active) { copy_held(other); }
+  DualStorage& operator=(const DualStorage& other) {
+    v = other.v;
+    active = other.active;
+    copy_held(other);
+    return *this;
+  }
+
+ private:
+  void copy_held(const DualStorage& other) {
+    for (auto mask = active; mask != 0; mask &= mask - 1) {
+      const int k = lowest_set_bit(mask);
+      d[k] = other.d[k];
+    }
+  }
+};
 }  // namespace detail
 
 template <class T, int N>
-struct Dual {
+struct Dual : detail::DualStorage<T, N> {
   static_assert(N >= 0, "Dual: the number of derivative directions must be >= 0");
   using Scalar = T;
+  using Mask = detail::DirectionMask<N>;
   static constexpr int kDirections = N;
+  /// True for nested layers, which hold only their nonzero derivative components.
+  static constexpr bool kSparse = is_dual<T>::value;
 
-  T v;                  ///< value
-  std::array<T, N> d;   ///< derivatives along the N seeded directions
+  using detail::DualStorage<T, N>::v;  ///< value
+  using detail::DualStorage<T, N>::d;  ///< derivatives along the N seeded directions
 
   Dual() = default;  // uninitialized, like double
   /// A constant (all derivatives zero). Implicit so that literals mix with duals.
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual(const U& value) : v(static_cast<T>(value)), d{} {}  // NOLINT(runtime/explicit)
+  Dual(const U& value) {  // NOLINT(runtime/explicit)
+    v = static_cast<T>(value);
+    if constexpr (kSparse) {
+      this->active = 0;
+    } else {
+      d.fill(T(0));
+    }
+  }
 
   /// The independent variable number `direction` (0-based) with the given value.
-  static constexpr Dual variable(const T& value, int direction) {
+  static Dual variable(const T& value, int direction) {
     Dual x(value);
     x.d[static_cast<std::size_t>(direction)] = T(1);
+    if constexpr (kSparse) x.active = Mask(1) << direction;
     return x;
   }
 
-  constexpr Dual& operator+=(const Dual& b) {
-    v += b.v;
-    for (int k = 0; k < N; ++k) d[k] += b.d[k];
-    return *this;
+  /// Is d_k possibly nonzero (held)? Always true for innermost layers.
+  bool has_derivative(int k) const {
+    if constexpr (kSparse) {
+      return (this->active >> k) & 1u;
+    } else {
+      (void)k;
+      return true;
+    }
   }
-  constexpr Dual& operator-=(const Dual& b) {
-    v -= b.v;
-    for (int k = 0; k < N; ++k) d[k] -= b.d[k];
-    return *this;
+  /// d_k, zero where it is not held.
+  T derivative(int k) const { return has_derivative(k) ? d[k] : T(0.0); }
+  /// The directions whose d_k is held (all, for innermost layers).
+  Mask held_directions() const {
+    if constexpr (kSparse) {
+      return this->active;
+    } else {
+      return detail::all_directions<N>();
+    }
   }
+  /// Declares the held directions after writing d[k] for exactly those (no-op when dense).
+  void set_held_directions(Mask mask) {
+    if constexpr (kSparse) this->active = mask;
+    (void)mask;
+  }
+
+  Dual& operator+=(const Dual& b);
+  Dual& operator-=(const Dual& b);
   Dual& operator*=(const Dual& b);
   Dual& operator/=(const Dual& b);
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual& operator+=(const U& b) {
+  Dual& operator+=(const U& b) {
     v += b;
     return *this;
   }
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual& operator-=(const U& b) {
+  Dual& operator-=(const U& b) {
     v -= b;
     return *this;
   }
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual& operator*=(const U& b) {
-    v *= b;
-    for (int k = 0; k < N; ++k) d[k] *= b;
-    return *this;
-  }
+  Dual& operator*=(const U& b);
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
-  constexpr Dual& operator/=(const U& b) {
+  Dual& operator/=(const U& b) {
     const T inv = T(1) / T(b);
     return *this *= inv;
   }
 };
 
 namespace detail {
+// f(k) for every direction k in `mask`: a plain loop over all N for dense layers (the mask is
+// then all of them), the set bits for sparse ones.
+template <class D, class F>
+inline void for_each_direction(typename D::Mask mask, F&& f) {
+  if constexpr (D::kSparse) {
+    for (; mask != 0; mask &= mask - 1) f(lowest_set_bit(mask));
+  } else {
+    (void)mask;
+    for (int k = 0; k < D::kDirections; ++k) f(k);
+  }
+}
+template <class D>
+constexpr bool holds(typename D::Mask mask, int k) {
+  if constexpr (D::kSparse) {
+    return (mask >> k) & 1u;
+  } else {
+    (void)mask;
+    (void)k;
+    return true;
+  }
+}
+
 // Kernels writing into `out` at any nesting depth, with no temporary of the full type.
 // `out` must not alias an operand.
 
@@ -108,10 +215,20 @@ void assign_product(T& out, const T& a, const T& b);
 template <class T>
 void add_product(T& out, const T& a, const T& b) {
   if constexpr (is_dual<T>::value) {
-    for (int k = 0; k < T::kDirections; ++k) {
-      add_product(out.d[k], a.d[k], b.v);
-      add_product(out.d[k], a.v, b.d[k]);
-    }
+    const auto ma = a.held_directions(), mb = b.held_directions(), mo = out.held_directions();
+    for_each_direction<T>(ma | mb, [&](int k) {
+      const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
+      if (holds<T>(mo, k)) {
+        if (in_a) add_product(out.d[k], a.d[k], b.v);
+        if (in_b) add_product(out.d[k], a.v, b.d[k]);
+      } else if (in_a) {
+        assign_product(out.d[k], a.d[k], b.v);
+        if (in_b) add_product(out.d[k], a.v, b.d[k]);
+      } else {
+        assign_product(out.d[k], a.v, b.d[k]);
+      }
+    });
+    out.set_held_directions(mo | ma | mb);
     add_product(out.v, a.v, b.v);
   } else {
     out += a * b;
@@ -120,36 +237,96 @@ void add_product(T& out, const T& a, const T& b) {
 template <class T>
 void assign_product(T& out, const T& a, const T& b) {
   if constexpr (is_dual<T>::value) {
-    for (int k = 0; k < T::kDirections; ++k) {
-      assign_product(out.d[k], a.d[k], b.v);
-      add_product(out.d[k], a.v, b.d[k]);
-    }
+    const auto ma = a.held_directions(), mb = b.held_directions();
+    for_each_direction<T>(ma | mb, [&](int k) {
+      if (holds<T>(ma, k)) {
+        assign_product(out.d[k], a.d[k], b.v);
+        if (holds<T>(mb, k)) add_product(out.d[k], a.v, b.d[k]);
+      } else {
+        assign_product(out.d[k], a.v, b.d[k]);
+      }
+    });
+    out.set_held_directions(ma | mb);
     assign_product(out.v, a.v, b.v);
   } else {
     out = a * b;
-  }
-}
-// out = a ± b (sign = +1 or -1)
-template <class T>
-void assign_sum(T& out, const T& a, const T& b, double sign) {
-  if constexpr (is_dual<T>::value) {
-    for (int k = 0; k < T::kDirections; ++k) assign_sum(out.d[k], a.d[k], b.d[k], sign);
-    assign_sum(out.v, a.v, b.v, sign);
-  } else {
-    out = sign > 0 ? a + b : a - b;
   }
 }
 // out = s · a for an arithmetic s
 template <class T>
 void assign_scaled(T& out, double s, const T& a) {
   if constexpr (is_dual<T>::value) {
-    for (int k = 0; k < T::kDirections; ++k) assign_scaled(out.d[k], s, a.d[k]);
+    const auto ma = a.held_directions();
+    for_each_direction<T>(ma, [&](int k) { assign_scaled(out.d[k], s, a.d[k]); });
+    out.set_held_directions(ma);
     assign_scaled(out.v, s, a.v);
   } else {
     out = s * a;
   }
 }
+// out = a ± b (sign = +1 or -1)
+template <class T>
+void assign_sum(T& out, const T& a, const T& b, double sign) {
+  if constexpr (is_dual<T>::value) {
+    const auto ma = a.held_directions(), mb = b.held_directions();
+    for_each_direction<T>(ma | mb, [&](int k) {
+      if (!holds<T>(mb, k)) {
+        out.d[k] = a.d[k];
+      } else if (!holds<T>(ma, k)) {
+        assign_scaled(out.d[k], sign, b.d[k]);
+      } else {
+        assign_sum(out.d[k], a.d[k], b.d[k], sign);
+      }
+    });
+    out.set_held_directions(ma | mb);
+    assign_sum(out.v, a.v, b.v, sign);
+  } else {
+    out = sign > 0 ? a + b : a - b;
+  }
+}
+// a ±= b, in place (a may be b)
+template <class T, int N>
+void accumulate(Dual<T, N>& a, const Dual<T, N>& b, double sign) {
+  using D = Dual<T, N>;
+  const auto ma = a.held_directions(), mb = b.held_directions();
+  for_each_direction<D>(mb, [&](int k) {
+    if (holds<D>(ma, k)) {
+      if (sign > 0) {
+        a.d[k] += b.d[k];
+      } else {
+        a.d[k] -= b.d[k];
+      }
+    } else {
+      assign_scaled(a.d[k], sign, b.d[k]);
+    }
+  });
+  a.set_held_directions(ma | mb);
+  if (sign > 0) {
+    a.v += b.v;
+  } else {
+    a.v -= b.v;
+  }
+}
 }  // namespace detail
+
+template <class T, int N>
+Dual<T, N>& Dual<T, N>::operator+=(const Dual& b) {
+  detail::accumulate(*this, b, +1.0);
+  return *this;
+}
+template <class T, int N>
+Dual<T, N>& Dual<T, N>::operator-=(const Dual& b) {
+  detail::accumulate(*this, b, -1.0);
+  return *this;
+}
+
+template <class T, int N>
+template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual<T, N>>, int>>
+Dual<T, N>& Dual<T, N>::operator*=(const U& b) {
+  v *= b;
+  detail::for_each_direction<Dual>(held_directions(), [&](int k) { d[k] *= b; });
+  return *this;
+}
 
 // (a/b)' = (a' - (a/b) b') / b
 template <class T, int N>
@@ -158,12 +335,20 @@ Dual<T, N>& Dual<T, N>::operator/=(const Dual& b) {
   T scratch;
   detail::assign_product(scratch, v, inverse);
   v = scratch;  // a / b
-  for (int k = 0; k < N; ++k) {
-    detail::assign_product(scratch, v, b.d[k]);
-    d[k] -= scratch;
+  const Mask mine = held_directions(), theirs = b.held_directions();
+  detail::for_each_direction<Dual>(mine | theirs, [&](int k) {
+    if (detail::holds<Dual>(theirs, k)) {
+      detail::assign_product(scratch, v, b.d[k]);
+      if (detail::holds<Dual>(mine, k)) {
+        d[k] -= scratch;
+      } else {
+        detail::assign_scaled(d[k], -1.0, scratch);
+      }
+    }
     detail::assign_product(scratch, d[k], inverse);
     d[k] = scratch;
-  }
+  });
+  set_held_directions(mine | theirs);
   return *this;
 }
 
@@ -189,12 +374,11 @@ constexpr double value_of(const T& x) {
 // ---- arithmetic -----------------------------------------------------------------------------
 
 template <class T, int N>
-constexpr Dual<T, N> operator+(const Dual<T, N>& a) { return a; }
+Dual<T, N> operator+(const Dual<T, N>& a) { return a; }
 template <class T, int N>
 Dual<T, N> operator-(const Dual<T, N>& a) {
   Dual<T, N> r;
-  r.v = -a.v;
-  for (int k = 0; k < N; ++k) r.d[k] = -a.d[k];
+  detail::assign_scaled(r, -1.0, a);
   return r;
 }
 
@@ -239,7 +423,8 @@ Dual<T, N> operator*(const Dual<T, N>& a, const U& b) {
     detail::assign_scaled(r, static_cast<double>(b), a);
   } else {
     r.v = a.v * b;
-    for (int k = 0; k < N; ++k) r.d[k] = a.d[k] * b;
+    detail::for_each_direction<Dual<T, N>>(a.held_directions(), [&](int k) { r.d[k] = a.d[k] * b; });
+    r.set_held_directions(a.held_directions());
   }
   return r;
 }
@@ -268,7 +453,9 @@ Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
   Dual<T, N> r;
   r.v = T(a) / b.v;
   const T scale = -r.v / b.v;  // d(a/b) = -a/b² db
-  for (int k = 0; k < N; ++k) r.d[k] = scale * b.d[k];
+  detail::for_each_direction<Dual<T, N>>(b.held_directions(),
+                                         [&](int k) { detail::assign_product(r.d[k], scale, b.d[k]); });
+  r.set_held_directions(b.held_directions());
   return r;
 }
 
@@ -293,7 +480,7 @@ BACKSTEP_DUAL_COMPARE(!=)
 template <class T, int N>
 std::ostream& operator<<(std::ostream& os, const Dual<T, N>& a) {
   os << '(' << a.v << ';';
-  for (int k = 0; k < N; ++k) os << ' ' << a.d[k];
+  for (int k = 0; k < N; ++k) os << ' ' << a.derivative(k);
   return os << ')';
 }
 
@@ -306,7 +493,9 @@ template <class T, int N>
 Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
   Dual<T, N> r;
   r.v = f;
-  for (int k = 0; k < N; ++k) assign_product(r.d[k], df, a.d[k]);
+  for_each_direction<Dual<T, N>>(a.held_directions(),
+                                 [&](int k) { assign_product(r.d[k], df, a.d[k]); });
+  r.set_held_directions(a.held_directions());
   return r;
 }
 }  // namespace detail
@@ -419,7 +608,11 @@ Dual<T, N> atan2(const Dual<T, N>& y, const Dual<T, N>& x) {
   Dual<T, N> r;
   r.v = atan2(y.v, x.v);
   const T inv = T(1) / (x.v * x.v + y.v * y.v);
-  for (int k = 0; k < N; ++k) r.d[k] = (x.v * y.d[k] - y.v * x.d[k]) * inv;
+  const auto held = x.held_directions() | y.held_directions();
+  detail::for_each_direction<Dual<T, N>>(held, [&](int k) {
+    r.d[k] = (x.v * y.derivative(k) - y.v * x.derivative(k)) * inv;
+  });
+  r.set_held_directions(held);
   return r;
 }
 template <class T, int N>
@@ -430,9 +623,10 @@ template <class T, int N>
 bool isfinite(const Dual<T, N>& a) {
   using std::isfinite;
   if (!isfinite(a.v)) return false;
-  for (int k = 0; k < N; ++k)
-    if (!isfinite(a.d[k])) return false;
-  return true;
+  bool finite = true;
+  detail::for_each_direction<Dual<T, N>>(a.held_directions(),
+                                         [&](int k) { finite = finite && isfinite(a.d[k]); });
+  return finite;
 }
 
 /// The square of x (cheaper and clearer than pow(x, 2)).

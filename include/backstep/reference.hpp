@@ -158,7 +158,7 @@ double jet_derivative(const typename TimeJet<K>::type& y, int k) {
     (void)k;
     return y;
   } else {
-    return k == 0 ? jet_derivative<K - 1>(y.v, 0) : jet_derivative<K - 1>(y.d[0], k - 1);
+    return k == 0 ? jet_derivative<K - 1>(y.v, 0) : jet_derivative<K - 1>(y.derivative(0), k - 1);
   }
 }
 }  // namespace detail
@@ -201,11 +201,8 @@ S compose_with_derivatives(const double* derivatives, const S& t) {
   } else {
     static_assert(K >= 1, "compose_with_derivatives: too few derivatives for this nesting depth");
     using T = typename S::Scalar;
-    S y;
-    y.v = compose_with_derivatives<K, T>(derivatives, t.v);
-    const T slope = compose_with_derivatives<K - 1, T>(derivatives + 1, t.v);
-    for (int j = 0; j < S::kDirections; ++j) y.d[j] = slope * t.d[j];
-    return y;
+    return detail::chain(t, compose_with_derivatives<K, T>(derivatives, t.v),
+                         compose_with_derivatives<K - 1, T>(derivatives + 1, t.v));
   }
 }
 

@@ -177,9 +177,7 @@ class TuningFunctionController {
   template <class R>
   static R seeded(double value, int slot) {
     if constexpr (is_dual<R>::value) {
-      R x(seeded<typename R::Scalar>(value, slot));
-      x.d[slot] = typename R::Scalar(1.0);
-      return x;
+      return R::variable(seeded<typename R::Scalar>(value, slot), slot);
     } else {
       (void)slot;
       return value;
@@ -204,8 +202,16 @@ class TuningFunctionController {
       using Inner = typename Full::Scalar;
       Full f;
       f.v = scatter<Inner>(r.v, map);
-      for (std::size_t s = 0; s < W; ++s)
-        f.d[s] = map[s] >= 0 ? scatter<Inner>(r.d[map[s]], map) : Inner(0.0);
+      typename Full::Mask held = 0;
+      for (std::size_t s = 0; s < W; ++s) {
+        if (map[s] >= 0 && r.has_derivative(map[s])) {
+          f.d[s] = scatter<Inner>(r.d[map[s]], map);
+          held |= typename Full::Mask(1) << s;
+        } else if constexpr (!Full::kSparse) {
+          f.d[s] = Inner(0.0);
+        }
+      }
+      f.set_held_directions(held);
       return f;
     } else {
       static_assert(!is_dual<Restricted>::value, "scatter: depths differ");
@@ -276,7 +282,8 @@ class TuningFunctionController {
       std::array<S, NA> d;
     } a;
     a.v = widen(a_restricted.v);
-    for (int j = 0; j < NA; ++j) a.d[j] = widen(a_restricted.d[j]);
+    for (int j = 0; j < NA; ++j)
+      a.d[j] = a_restricted.has_derivative(j) ? widen(a_restricted.d[j]) : S(0.0);
     auto partial = [&a](int m) -> const S& { return a.d[slot[m]]; };
 
     // --- plant functions at S ---------------------------------------------------------------
