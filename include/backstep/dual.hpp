@@ -208,48 +208,52 @@ constexpr bool holds(typename D::Mask mask, int k) {
 // Kernels writing into `out` at any nesting depth, with no temporary of the full type.
 // `out` must not alias an operand.
 
-// out = a · b
-template <class T>
+// out = kSign · a · b   (kSign = +1 or -1)
+template <int kSign = +1, class T>
 void assign_product(T& out, const T& a, const T& b);
-// out += a · b
-template <class T>
+// out += kSign · a · b
+template <int kSign = +1, class T>
 void add_product(T& out, const T& a, const T& b) {
   if constexpr (is_dual<T>::value) {
     const auto ma = a.held_directions(), mb = b.held_directions(), mo = out.held_directions();
     for_each_direction<T>(ma | mb, [&](int k) {
       const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
       if (holds<T>(mo, k)) {
-        if (in_a) add_product(out.d[k], a.d[k], b.v);
-        if (in_b) add_product(out.d[k], a.v, b.d[k]);
+        if (in_a) add_product<kSign>(out.d[k], a.d[k], b.v);
+        if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
       } else if (in_a) {
-        assign_product(out.d[k], a.d[k], b.v);
-        if (in_b) add_product(out.d[k], a.v, b.d[k]);
+        assign_product<kSign>(out.d[k], a.d[k], b.v);
+        if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
       } else {
-        assign_product(out.d[k], a.v, b.d[k]);
+        assign_product<kSign>(out.d[k], a.v, b.d[k]);
       }
     });
     out.set_held_directions(mo | ma | mb);
-    add_product(out.v, a.v, b.v);
-  } else {
+    add_product<kSign>(out.v, a.v, b.v);
+  } else if constexpr (kSign > 0) {
     out += a * b;
+  } else {
+    out -= a * b;
   }
 }
-template <class T>
+template <int kSign, class T>
 void assign_product(T& out, const T& a, const T& b) {
   if constexpr (is_dual<T>::value) {
     const auto ma = a.held_directions(), mb = b.held_directions();
     for_each_direction<T>(ma | mb, [&](int k) {
       if (holds<T>(ma, k)) {
-        assign_product(out.d[k], a.d[k], b.v);
-        if (holds<T>(mb, k)) add_product(out.d[k], a.v, b.d[k]);
+        assign_product<kSign>(out.d[k], a.d[k], b.v);
+        if (holds<T>(mb, k)) add_product<kSign>(out.d[k], a.v, b.d[k]);
       } else {
-        assign_product(out.d[k], a.v, b.d[k]);
+        assign_product<kSign>(out.d[k], a.v, b.d[k]);
       }
     });
     out.set_held_directions(ma | mb);
-    assign_product(out.v, a.v, b.v);
-  } else {
+    assign_product<kSign>(out.v, a.v, b.v);
+  } else if constexpr (kSign > 0) {
     out = a * b;
+  } else {
+    out = -(a * b);
   }
 }
 // out = s · a for an arithmetic s

@@ -106,13 +106,14 @@ class TuningFunctionController {
       // Level n-1 on layers restricted to α_{n-1}'s variables, scattered back into S.
       constexpr int NA = Structure::alpha_variable_count(n - 1);
       using R = typename UniformNest<nesting_depth<S>(), NA>::type;
-      static constexpr std::array<int, kVariables> map = alpha_slots(n - 1);
+      static constexpr std::array<int, kVariables> slot = alpha_slots(n - 1);
+      static constexpr auto to_full = variables_of<n - 1>();
       Variables<R> vr;
-      seed_restricted(v, map, vr);
+      seed_restricted(v, slot, vr);
       Recursion<R, n - 1> below;
       evaluate_level<n - 1>(vr, yr, below);
-      for (int i = 0; i < n - 1; ++i) z[i] = scatter<S>(below.z[i], map);
-      z[n - 1] = v[n - 1] - scatter<S>(below.alpha, map);
+      for (int i = 0; i < n - 1; ++i) z[i] = scatter<S>(below.z[i], to_full);
+      z[n - 1] = v[n - 1] - scatter<S>(below.alpha, to_full);
     }
     return z;
   }
@@ -193,43 +194,51 @@ class TuningFunctionController {
       vr[m] = slot[m] >= 0 ? seeded<R>(value_of(v[m]), slot[m]) : R(value_of(v[m]));
   }
 
-  // A value on restricted layers written onto the wider layers of Full: component s of every
-  // layer of Full is component map[s] of the restricted value, or zero where map[s] < 0.
+  // A value on restricted layers written onto the wider layers of Full: component m of every
+  // restricted layer becomes component to_full[m] of Full's; Full's other components are zero.
   template <class Full, class Restricted, std::size_t W>
-  static Full scatter(const Restricted& r, const std::array<int, W>& map) {
+  static Full scatter(const Restricted& r, const std::array<int, W>& to_full) {
     if constexpr (is_dual<Full>::value) {
-      static_assert(Full::kDirections == static_cast<int>(W), "scatter: map width");
+      static_assert(Restricted::kDirections == static_cast<int>(W), "scatter: map width");
       using Inner = typename Full::Scalar;
       Full f;
-      f.v = scatter<Inner>(r.v, map);
-      typename Full::Mask held = 0;
-      for (std::size_t s = 0; s < W; ++s) {
-        if (map[s] >= 0 && r.has_derivative(map[s])) {
-          f.d[s] = scatter<Inner>(r.d[map[s]], map);
-          held |= typename Full::Mask(1) << s;
-        } else if constexpr (!Full::kSparse) {
-          f.d[s] = Inner(0.0);
-        }
+      f.v = scatter<Inner>(r.v, to_full);
+      if constexpr (Full::kSparse) {
+        typename Full::Mask held = 0;
+        detail::for_each_direction<Restricted>(r.held_directions(), [&](int m) {
+          f.d[to_full[m]] = scatter<Inner>(r.d[m], to_full);
+          held |= typename Full::Mask(1) << to_full[m];
+        });
+        f.set_held_directions(held);
+      } else {
+        f.d.fill(Inner(0.0));
+        for (std::size_t m = 0; m < W; ++m) f.d[to_full[m]] = r.d[m];
       }
-      f.set_held_directions(held);
       return f;
     } else {
       static_assert(!is_dual<Restricted>::value, "scatter: depths differ");
-      (void)map;
+      (void)to_full;
       return r;
     }
   }
 
-  // For a level K whose scalar's layers differentiate α_K's variables: slot of α_K's s-th
-  // variable among α_{K-1}'s (-1 if α_{K-1} does not depend on it).
+  // For a level K whose scalar's layers differentiate α_K's variables: slot among α_K's of
+  // α_{K-1}'s m-th variable (α_{K-1} depends on a subset of α_K's variables).
   template <int K>
-  static constexpr std::array<int, Structure::alpha_variable_count(K)> widening_map() {
-    std::array<int, Structure::alpha_variable_count(K)> map{};
-    for (auto& entry : map) entry = -1;
+  static constexpr std::array<int, Structure::alpha_variable_count(K - 1)> widening_map() {
+    std::array<int, Structure::alpha_variable_count(K - 1)> map{};
     for (int m = 0; m < kVariables; ++m) {
-      const int outer = Structure::alpha_slot(K, m);
-      if (outer >= 0) map[outer] = Structure::alpha_slot(K - 1, m);
+      const int inner = Structure::alpha_slot(K - 1, m);
+      if (inner >= 0) map[inner] = Structure::alpha_slot(K, m);
     }
+    return map;
+  }
+  // The variable index (in v) of α_k's m-th variable.
+  template <int K>
+  static constexpr std::array<int, Structure::alpha_variable_count(K)> variables_of() {
+    std::array<int, Structure::alpha_variable_count(K)> map{};
+    for (int m = 0; m < kVariables; ++m)
+      if (const int s = Structure::alpha_slot(K, m); s >= 0) map[s] = m;
     return map;
   }
 
@@ -272,9 +281,11 @@ class TuningFunctionController {
         if (tau_active<K - 1>(j)) tau_previous[j] = widen(inner.tau[j].v);
         if (z_dalpha_active<K - 1>(j)) out.z_dalpha_dtheta[j] = widen(inner.z_dalpha_dtheta[j].v);
       }
-      for (int k = 0; k < i; ++k)
-        if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0)
-          out.rho_dot[k_rho] = widen(inner.rho_dot[k_rho].v);
+      if constexpr (r > 0) {
+        for (int k = 0; k < i; ++k)
+          if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0)
+            out.rho_dot[k_rho] = widen(inner.rho_dot[k_rho].v);
+      }
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
     struct Widened {
@@ -282,12 +293,17 @@ class TuningFunctionController {
       std::array<S, NA> d;
     } a;
     a.v = widen(a_restricted.v);
-    for (int j = 0; j < NA; ++j)
-      a.d[j] = a_restricted.has_derivative(j) ? widen(a_restricted.d[j]) : S(0.0);
+    for (int j = 0; j < NA; ++j) {
+      if (a_restricted.has_derivative(j)) {
+        a.d[j] = widen(a_restricted.d[j]);
+      } else {
+        a.d[j] = S(0.0);
+      }
+    }
     auto partial = [&a](int m) -> const S& { return a.d[slot[m]]; };
 
     // --- plant functions at S ---------------------------------------------------------------
-    std::array<S, n> x{};
+    std::array<S, n> x;
     for (int k = 0; k < n; ++k) x[k] = v[Structure::x_offset + k];
     const auto theta_hat = [&v](int j) -> const S& { return v[Structure::theta_offset + j]; };
 
@@ -306,32 +322,29 @@ class TuningFunctionController {
         if (tau_active<K>(j)) w[j] = S(0.0);
     }
     S zeta = -partial(Structure::t_index);
-    S beta_previous{};
     for (int k = 0; k < i; ++k) {
       const int m = Structure::x_offset + k;
       if (slot[m] < 0) continue;
       const S& dadx = partial(m);
       const S beta_k = plant_.beta(k, x);
       const S drive = beta_k * x[k + 1];  // β_k x_{k+1}
-      if (k == i - 1) beta_previous = beta_k;
       const std::array<S, p> phi_k = plant_.phi(k, x);
       for (int j = 0; j < p; ++j) {
         if (Structure::theta_first_step(j) > k) continue;  // promised zero
-        w[j] -= dadx * phi_k[j];
+        detail::add_product<-1>(w[j], dadx, phi_k[j]);
       }
       if (const int b = Structure::kBIndex[k]; b >= 0) {
-        w[b] -= dadx * drive;  // F_k's b_k component
+        detail::add_product<-1>(w[b], dadx, drive);  // F_k's b_k component
       } else if (!Structure::is_unknown(k)) {
-        zeta -= dadx * drive;  // f_k
+        detail::add_product<-1>(zeta, dadx, drive);  // f_k
       }
       if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
         const int mr = Structure::rho_offset + k_rho;
-        if (slot[mr] >= 0) zeta -= partial(mr) * out.rho_dot[k_rho];
+        if (slot[mr] >= 0) detail::add_product<-1>(zeta, partial(mr), out.rho_dot[k_rho]);
       }
     }
     if constexpr (i >= 1) {
-      if (slot[Structure::x_offset + i - 1] < 0) beta_previous = plant_.beta(i - 1, x);
-      const S cross = beta_previous * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
+      const S cross = plant_.beta(i - 1, x) * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
       if constexpr (Structure::kBIndex[i - 1] >= 0) {
         w[Structure::kBIndex[i - 1]] += cross;
       } else if (!Structure::is_unknown(i - 1)) {
@@ -342,18 +355,20 @@ class TuningFunctionController {
     // τ_K = τ_{K-1} + w_K z_K
     for (int j = 0; j < q; ++j) {
       if (!tau_active<K>(j)) continue;
-      if (tau_active<K - 1>(j)) {
-        out.tau[j] = tau_previous[j];
-        detail::add_product(out.tau[j], w[j], z);
-      } else {
-        detail::assign_product(out.tau[j], w[j], z);
+      if constexpr (K >= 2) {
+        if (tau_active<K - 1>(j)) {
+          out.tau[j] = tau_previous[j];
+          detail::add_product(out.tau[j], w[j], z);
+          continue;
+        }
       }
+      detail::assign_product(out.tau[j], w[j], z);
     }
 
     // ᾱ_K = -c_K z_K - ζ_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
     S alpha_bar = -gains_.c(i) * z - zeta;
     for (int j = 0; j < q; ++j)
-      if (tau_active<K>(j)) alpha_bar -= w[j] * theta_hat(j);
+      if (tau_active<K>(j)) detail::add_product<-1>(alpha_bar, w[j], theta_hat(j));
     std::array<S, q> gamma_tau;
     multiply_gamma<K>(out.tau, gamma_tau);
     for (int j = 0; j < q; ++j) {
