@@ -208,52 +208,85 @@ constexpr bool holds(typename D::Mask mask, int k) {
 // Kernels writing into `out` at any nesting depth, with no temporary of the full type.
 // `out` must not alias an operand.
 
-// out = kSign · a · b   (kSign = +1 or -1)
+#if defined(__GNUC__) || defined(__clang__)
+#define BACKSTEP_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define BACKSTEP_ALWAYS_INLINE inline
+#endif
+
+// The product kernels (kSign = +1 or -1):
+//     assign_product<kSign>(out, a, b):  out  = kSign · a · b
+//     add_product<kSign>(out, a, b):     out += kSign · a · b
+// They are inlined down to the innermost (dense) layer, which is then a short vector loop
+// inside the sparse layer's loop over its held directions; the sparse layers are functions.
 template <int kSign = +1, class T>
-void assign_product(T& out, const T& a, const T& b);
-// out += kSign · a · b
+BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b);
 template <int kSign = +1, class T>
-void add_product(T& out, const T& a, const T& b) {
-  if constexpr (is_dual<T>::value) {
-    const auto ma = a.held_directions(), mb = b.held_directions(), mo = out.held_directions();
-    for_each_direction<T>(ma | mb, [&](int k) {
-      const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
-      if (holds<T>(mo, k)) {
-        if (in_a) add_product<kSign>(out.d[k], a.d[k], b.v);
-        if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
-      } else if (in_a) {
-        assign_product<kSign>(out.d[k], a.d[k], b.v);
-        if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
-      } else {
-        assign_product<kSign>(out.d[k], a.v, b.d[k]);
-      }
-    });
-    out.set_held_directions(mo | ma | mb);
+BACKSTEP_ALWAYS_INLINE void add_product(T& out, const T& a, const T& b);
+
+template <int kSign, class T>
+void sparse_add_product(T& out, const T& a, const T& b) {
+  const auto ma = a.held_directions(), mb = b.held_directions(), mo = out.held_directions();
+  for_each_direction<T>(ma | mb, [&](int k) {
+    const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
+    if (holds<T>(mo, k)) {
+      if (in_a) add_product<kSign>(out.d[k], a.d[k], b.v);
+      if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
+    } else if (in_a) {
+      assign_product<kSign>(out.d[k], a.d[k], b.v);
+      if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
+    } else {
+      assign_product<kSign>(out.d[k], a.v, b.d[k]);
+    }
+  });
+  out.set_held_directions(mo | ma | mb);
+  add_product<kSign>(out.v, a.v, b.v);
+}
+template <int kSign, class T>
+void sparse_assign_product(T& out, const T& a, const T& b) {
+  const auto ma = a.held_directions(), mb = b.held_directions();
+  for_each_direction<T>(ma | mb, [&](int k) {
+    if (holds<T>(ma, k)) {
+      assign_product<kSign>(out.d[k], a.d[k], b.v);
+      if (holds<T>(mb, k)) add_product<kSign>(out.d[k], a.v, b.d[k]);
+    } else {
+      assign_product<kSign>(out.d[k], a.v, b.d[k]);
+    }
+  });
+  out.set_held_directions(ma | mb);
+  assign_product<kSign>(out.v, a.v, b.v);
+}
+
+template <int kSign, class T>
+BACKSTEP_ALWAYS_INLINE void add_product(T& out, const T& a, const T& b) {
+  if constexpr (!is_dual<T>::value) {
+    if constexpr (kSign > 0) {
+      out += a * b;
+    } else {
+      out -= a * b;
+    }
+  } else if constexpr (T::kSparse) {
+    sparse_add_product<kSign>(out, a, b);
+  } else {  // innermost layer: T::Scalar is arithmetic
+    for (int k = 0; k < T::kDirections; ++k) add_product<kSign>(out.d[k], a.d[k], b.v);
+    for (int k = 0; k < T::kDirections; ++k) add_product<kSign>(out.d[k], a.v, b.d[k]);
     add_product<kSign>(out.v, a.v, b.v);
-  } else if constexpr (kSign > 0) {
-    out += a * b;
-  } else {
-    out -= a * b;
   }
 }
 template <int kSign, class T>
-void assign_product(T& out, const T& a, const T& b) {
-  if constexpr (is_dual<T>::value) {
-    const auto ma = a.held_directions(), mb = b.held_directions();
-    for_each_direction<T>(ma | mb, [&](int k) {
-      if (holds<T>(ma, k)) {
-        assign_product<kSign>(out.d[k], a.d[k], b.v);
-        if (holds<T>(mb, k)) add_product<kSign>(out.d[k], a.v, b.d[k]);
-      } else {
-        assign_product<kSign>(out.d[k], a.v, b.d[k]);
-      }
-    });
-    out.set_held_directions(ma | mb);
-    assign_product<kSign>(out.v, a.v, b.v);
-  } else if constexpr (kSign > 0) {
-    out = a * b;
+BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b) {
+  if constexpr (!is_dual<T>::value) {
+    if constexpr (kSign > 0) {
+      out = a * b;
+    } else {
+      out = -(a * b);
+    }
+  } else if constexpr (T::kSparse) {
+    sparse_assign_product<kSign>(out, a, b);
   } else {
-    out = -(a * b);
+    for (int k = 0; k < T::kDirections; ++k) assign_product<kSign>(out.d[k], a.d[k], b.v);
+    for (int k = 0; k < T::kDirections; ++k) add_product<kSign>(out.d[k], a.v, b.d[k]);
+    assign_product<kSign>(out.v, a.v, b.v);
   }
 }
 // out = s · a for an arithmetic s

@@ -145,6 +145,12 @@ class TuningFunctionController {
     std::array<S, r> rho_dot;          // dϱ̂_k/dt for unknown steps k ≤ K
     S alpha;                           // α_K
   };
+  template <int K>
+  static constexpr bool any_z_dalpha_active() {
+    for (int j = 0; j < q; ++j)
+      if (z_dalpha_active<K>(j)) return true;
+    return false;
+  }
   // τ_K[j] (and w_K[j]) ≢ 0.
   template <int K>
   static constexpr bool tau_active(int j) {
@@ -338,9 +344,11 @@ class TuningFunctionController {
       } else if (!Structure::is_unknown(k)) {
         detail::add_product<-1>(zeta, dadx, drive);  // f_k
       }
-      if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
-        const int mr = Structure::rho_offset + k_rho;
-        if (slot[mr] >= 0) detail::add_product<-1>(zeta, partial(mr), out.rho_dot[k_rho]);
+      if constexpr (r > 0) {
+        if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
+          const int mr = Structure::rho_offset + k_rho;
+          if (slot[mr] >= 0) detail::add_product<-1>(zeta, partial(mr), out.rho_dot[k_rho]);
+        }
       }
     }
     if constexpr (i >= 1) {
@@ -375,7 +383,7 @@ class TuningFunctionController {
       const int m = Structure::theta_offset + j;
       if (slot[m] >= 0) detail::add_product(alpha_bar, partial(m), gamma_tau[j]);
     }
-    if constexpr (K >= 3) {
+    if constexpr (any_z_dalpha_active<K - 1>()) {
       std::array<S, q> gamma_w;
       multiply_gamma<K>(w, gamma_w);
       for (int j = 0; j < q; ++j)
