@@ -112,8 +112,10 @@ class TuningFunctionController {
       seed_restricted(v, slot, vr);
       Recursion<R, n - 1> below;
       evaluate_level<n - 1>(vr, yr, below);
-      for (int i = 0; i < n - 1; ++i) z[i] = scatter<S>(below.z[i], to_full);
-      z[n - 1] = v[n - 1] - scatter<S>(below.alpha, to_full);
+      for (int i = 0; i < n - 1; ++i) scatter(below.z[i], to_full, z[i]);
+      S alpha;
+      scatter(below.alpha, to_full, alpha);
+      z[n - 1] = v[n - 1] - alpha;
     }
     return z;
   }
@@ -200,19 +202,18 @@ class TuningFunctionController {
       vr[m] = slot[m] >= 0 ? seeded<R>(value_of(v[m]), slot[m]) : R(value_of(v[m]));
   }
 
-  // A value on restricted layers written onto the wider layers of Full: component m of every
-  // restricted layer becomes component to_full[m] of Full's; Full's other components are zero.
+  // f = r written onto the wider layers of Full: component m of every restricted layer becomes
+  // component to_full[m] of Full's; Full's other components are zero.
   template <class Full, class Restricted, std::size_t W>
-  static Full scatter(const Restricted& r, const std::array<int, W>& to_full) {
+  static void scatter(const Restricted& r, const std::array<int, W>& to_full, Full& f) {
     if constexpr (is_dual<Full>::value) {
       static_assert(Restricted::kDirections == static_cast<int>(W), "scatter: map width");
       using Inner = typename Full::Scalar;
-      Full f;
-      f.v = scatter<Inner>(r.v, to_full);
+      scatter(r.v, to_full, f.v);
       if constexpr (Full::kSparse) {
         typename Full::Mask held = 0;
         detail::for_each_direction<Restricted>(r.held_directions(), [&](int m) {
-          f.d[to_full[m]] = scatter<Inner>(r.d[m], to_full);
+          scatter(r.d[m], to_full, f.d[to_full[m]]);
           held |= typename Full::Mask(1) << to_full[m];
         });
         f.set_held_directions(held);
@@ -220,11 +221,10 @@ class TuningFunctionController {
         f.d.fill(Inner(0.0));
         for (std::size_t m = 0; m < W; ++m) f.d[to_full[m]] = r.d[m];
       }
-      return f;
     } else {
       static_assert(!is_dual<Restricted>::value, "scatter: depths differ");
       (void)to_full;
-      return r;
+      f = r;
     }
   }
 
@@ -269,7 +269,7 @@ class TuningFunctionController {
     using R = typename UniformNest<nesting_depth<S>() + 1, NA>::type;
     using RS = typename R::Scalar;
     static constexpr auto widening = widening_map<K>();
-    auto widen = [](const RS& restricted) { return scatter<S>(restricted, widening); };
+    auto widen = [](const RS& restricted, S& wide) { scatter(restricted, widening, wide); };
 
     // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
     Variables<R> vr;
@@ -282,15 +282,15 @@ class TuningFunctionController {
       Recursion<R, K - 1> inner;
       evaluate_level<K - 1>(vr, yr, inner);
       a_restricted = inner.alpha;
-      for (int k = 0; k < K - 1; ++k) out.z[k] = widen(inner.z[k].v);
+      for (int k = 0; k < K - 1; ++k) widen(inner.z[k].v, out.z[k]);
       for (int j = 0; j < q; ++j) {
-        if (tau_active<K - 1>(j)) tau_previous[j] = widen(inner.tau[j].v);
-        if (z_dalpha_active<K - 1>(j)) out.z_dalpha_dtheta[j] = widen(inner.z_dalpha_dtheta[j].v);
+        if (tau_active<K - 1>(j)) widen(inner.tau[j].v, tau_previous[j]);
+        if (z_dalpha_active<K - 1>(j)) widen(inner.z_dalpha_dtheta[j].v, out.z_dalpha_dtheta[j]);
       }
       if constexpr (r > 0) {
         for (int k = 0; k < i; ++k)
           if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0)
-            out.rho_dot[k_rho] = widen(inner.rho_dot[k_rho].v);
+            widen(inner.rho_dot[k_rho].v, out.rho_dot[k_rho]);
       }
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
@@ -298,10 +298,10 @@ class TuningFunctionController {
       S v;
       std::array<S, NA> d;
     } a;
-    a.v = widen(a_restricted.v);
+    widen(a_restricted.v, a.v);
     for (int j = 0; j < NA; ++j) {
       if (a_restricted.has_derivative(j)) {
-        a.d[j] = widen(a_restricted.d[j]);
+        widen(a_restricted.d[j], a.d[j]);
       } else {
         a.d[j] = S(0.0);
       }
