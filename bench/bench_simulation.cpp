@@ -30,9 +30,11 @@
 namespace backstep::bench {
 namespace {
 
-// A run takes ~0.6 s: 3 repetitions of 3 runs, not the microbenchmarks' 5 repetitions.
-constexpr int kSimulationRunsPerRepetition = 3;
-constexpr int kSimulationRepetitions = 3;
+// A run takes ~0.5 s: 5 repetitions of 2 runs. scripts/bench.sh interleaves the repetitions of
+// all benchmarks at random, so that a noisy stretch of the machine falls on ours and the
+// peer's alike.
+constexpr int kSimulationRunsPerRepetition = 2;
+constexpr int kSimulationRepetitions = 5;
 
 // Discards the rows, keeping only the last x_L.
 class FinalPositionSink final : public sim::TraceSink {

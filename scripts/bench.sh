@@ -8,8 +8,10 @@ bash scripts/install-deps.sh --bench
 cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build-bench -j "$(nproc)" --target backstep_bench
 mkdir -p results
-# Microbenchmarks: medians of 5 repetitions; the simulations set their own (fewer) repetitions.
+# Medians of 5 repetitions (the simulations: 5 repetitions of 2 runs), the repetitions of all
+# benchmarks interleaved at random so that machine noise does not favour one side of a ratio.
 ./build-bench/bench/backstep_bench \
   --benchmark_out=results/benchmarks.json --benchmark_out_format=json \
-  --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+  --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
+  --benchmark_enable_random_interleaving=true
 python3 bench/summarize.py results/benchmarks.json | tee results/benchmarks.md

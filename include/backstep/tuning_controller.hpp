@@ -10,8 +10,10 @@
 // those duals differentiates only the N_{K-1} variables α_{K-1} depends on
 // (StrictFeedbackStructure): the results are then scattered into the caller's wider layers,
 // whose other components are identically zero. (Sizing only the outermost layer that way and
-// carrying the callers' layers through, the first design, cost 4x more on the EHSS.) Nothing
-// is allocated on the heap.
+// carrying the callers' layers through, the first design, cost 4x more on the EHSS.) Entries
+// of w_K, τ_K and Σ z_k ∂α_{k-1}/∂Θ̂ that the plant's structure makes zero are never formed
+// (2.2x on the EHSS), and the nested layers skip their zero components at run time (dual.hpp,
+// 3x more). Nothing is allocated on the heap.
 #pragma once
 
 #include <array>
