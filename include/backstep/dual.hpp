@@ -289,56 +289,82 @@ BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b) {
     assign_product<kSign>(out.v, a.v, b.v);
   }
 }
-// out = s · a for an arithmetic s
+// Linear kernels, inlined like the products down to the innermost layer:
+//     assign_scaled(out, s, a):        out  = s · a   (s arithmetic)
+//     assign_sum<kSign>(out, a, b):    out  = a + kSign · b
+//     accumulate<kSign>(a, b):         a   += kSign · b   (a may be b)
 template <class T>
-void assign_scaled(T& out, double s, const T& a) {
-  if constexpr (is_dual<T>::value) {
-    const auto ma = a.held_directions();
-    for_each_direction<T>(ma, [&](int k) { assign_scaled(out.d[k], s, a.d[k]); });
-    out.set_held_directions(ma);
-    assign_scaled(out.v, s, a.v);
-  } else {
+BACKSTEP_ALWAYS_INLINE void assign_scaled(T& out, double s, const T& a);
+
+template <class T>
+void sparse_assign_scaled(T& out, double s, const T& a) {
+  const auto ma = a.held_directions();
+  for_each_direction<T>(ma, [&](int k) { assign_scaled(out.d[k], s, a.d[k]); });
+  out.set_held_directions(ma);
+  assign_scaled(out.v, s, a.v);
+}
+template <class T>
+BACKSTEP_ALWAYS_INLINE void assign_scaled(T& out, double s, const T& a) {
+  if constexpr (!is_dual<T>::value) {
     out = s * a;
-  }
-}
-// out = a ± b (sign = +1 or -1)
-template <class T>
-void assign_sum(T& out, const T& a, const T& b, double sign) {
-  if constexpr (is_dual<T>::value) {
-    const auto ma = a.held_directions(), mb = b.held_directions();
-    for_each_direction<T>(ma | mb, [&](int k) {
-      if (!holds<T>(mb, k)) {
-        out.d[k] = a.d[k];
-      } else if (!holds<T>(ma, k)) {
-        assign_scaled(out.d[k], sign, b.d[k]);
-      } else {
-        assign_sum(out.d[k], a.d[k], b.d[k], sign);
-      }
-    });
-    out.set_held_directions(ma | mb);
-    assign_sum(out.v, a.v, b.v, sign);
+  } else if constexpr (T::kSparse) {
+    sparse_assign_scaled(out, s, a);
   } else {
-    out = sign > 0 ? a + b : a - b;
+    for (int k = 0; k < T::kDirections; ++k) out.d[k] = s * a.d[k];
+    out.v = s * a.v;
   }
 }
-// a ±= b, in place (a may be b)
-template <class T, int N>
-void accumulate(Dual<T, N>& a, const Dual<T, N>& b, double sign) {
-  using D = Dual<T, N>;
+
+template <int kSign, class T>
+BACKSTEP_ALWAYS_INLINE void assign_sum(T& out, const T& a, const T& b);
+
+template <int kSign, class T>
+void sparse_assign_sum(T& out, const T& a, const T& b) {
   const auto ma = a.held_directions(), mb = b.held_directions();
-  for_each_direction<D>(mb, [&](int k) {
-    if (holds<D>(ma, k)) {
-      if (sign > 0) {
+  for_each_direction<T>(ma | mb, [&](int k) {
+    if (!holds<T>(mb, k)) {
+      out.d[k] = a.d[k];
+    } else if (!holds<T>(ma, k)) {
+      assign_scaled(out.d[k], double(kSign), b.d[k]);
+    } else {
+      assign_sum<kSign>(out.d[k], a.d[k], b.d[k]);
+    }
+  });
+  out.set_held_directions(ma | mb);
+  assign_sum<kSign>(out.v, a.v, b.v);
+}
+template <int kSign, class T>
+BACKSTEP_ALWAYS_INLINE void assign_sum(T& out, const T& a, const T& b) {
+  if constexpr (!is_dual<T>::value) {
+    out = kSign > 0 ? a + b : a - b;
+  } else if constexpr (T::kSparse) {
+    sparse_assign_sum<kSign>(out, a, b);
+  } else {
+    for (int k = 0; k < T::kDirections; ++k)
+      out.d[k] = kSign > 0 ? a.d[k] + b.d[k] : a.d[k] - b.d[k];
+    out.v = kSign > 0 ? a.v + b.v : a.v - b.v;
+  }
+}
+
+template <int kSign, class T, int N>
+void accumulate(Dual<T, N>& a, const Dual<T, N>& b) {
+  using D = Dual<T, N>;
+  if constexpr (D::kSparse) {
+    const auto ma = a.held_directions(), mb = b.held_directions();
+    for_each_direction<D>(mb, [&](int k) {
+      if (!holds<D>(ma, k)) {
+        assign_scaled(a.d[k], double(kSign), b.d[k]);
+      } else if constexpr (kSign > 0) {
         a.d[k] += b.d[k];
       } else {
         a.d[k] -= b.d[k];
       }
-    } else {
-      assign_scaled(a.d[k], sign, b.d[k]);
-    }
-  });
-  a.set_held_directions(ma | mb);
-  if (sign > 0) {
+    });
+    a.set_held_directions(ma | mb);
+  } else {
+    for (int k = 0; k < N; ++k) a.d[k] = kSign > 0 ? a.d[k] + b.d[k] : a.d[k] - b.d[k];
+  }
+  if constexpr (kSign > 0) {
     a.v += b.v;
   } else {
     a.v -= b.v;
@@ -348,12 +374,12 @@ void accumulate(Dual<T, N>& a, const Dual<T, N>& b, double sign) {
 
 template <class T, int N>
 Dual<T, N>& Dual<T, N>::operator+=(const Dual& b) {
-  detail::accumulate(*this, b, +1.0);
+  detail::accumulate<+1>(*this, b);
   return *this;
 }
 template <class T, int N>
 Dual<T, N>& Dual<T, N>::operator-=(const Dual& b) {
-  detail::accumulate(*this, b, -1.0);
+  detail::accumulate<-1>(*this, b);
   return *this;
 }
 
@@ -422,13 +448,13 @@ Dual<T, N> operator-(const Dual<T, N>& a) {
 template <class T, int N>
 Dual<T, N> operator+(const Dual<T, N>& a, const Dual<T, N>& b) {
   Dual<T, N> r;
-  detail::assign_sum(r, a, b, +1.0);
+  detail::assign_sum<+1>(r, a, b);
   return r;
 }
 template <class T, int N>
 Dual<T, N> operator-(const Dual<T, N>& a, const Dual<T, N>& b) {
   Dual<T, N> r;
-  detail::assign_sum(r, a, b, -1.0);
+  detail::assign_sum<-1>(r, a, b);
   return r;
 }
 template <class T, int N>
@@ -460,7 +486,8 @@ Dual<T, N> operator*(const Dual<T, N>& a, const U& b) {
     detail::assign_scaled(r, static_cast<double>(b), a);
   } else {
     r.v = a.v * b;
-    detail::for_each_direction<Dual<T, N>>(a.held_directions(), [&](int k) { r.d[k] = a.d[k] * b; });
+    detail::for_each_direction<Dual<T, N>>(a.held_directions(),
+                                           [&](int k) { r.d[k] = a.d[k] * b; });
     r.set_held_directions(a.held_directions());
   }
   return r;
@@ -490,8 +517,8 @@ Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
   Dual<T, N> r;
   r.v = T(a) / b.v;
   const T scale = -r.v / b.v;  // d(a/b) = -a/b² db
-  detail::for_each_direction<Dual<T, N>>(b.held_directions(),
-                                         [&](int k) { detail::assign_product(r.d[k], scale, b.d[k]); });
+  detail::for_each_direction<Dual<T, N>>(
+      b.held_directions(), [&](int k) { detail::assign_product(r.d[k], scale, b.d[k]); });
   r.set_held_directions(b.held_directions());
   return r;
 }
