@@ -277,7 +277,6 @@ class TuningFunctionController {
     Variables<R> vr;
     seed_restricted(v, slot, vr);
     R a_restricted;
-    std::array<S, q> tau_previous;  // τ_{K-1}, where tau_active<K-1>
     if constexpr (K == 1) {
       a_restricted = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
     } else {
@@ -286,7 +285,7 @@ class TuningFunctionController {
       a_restricted = inner.alpha;
       for (int k = 0; k < K - 1; ++k) widen(inner.z[k].v, out.z[k]);
       for (int j = 0; j < q; ++j) {
-        if (tau_active<K - 1>(j)) widen(inner.tau[j].v, tau_previous[j]);
+        if (tau_active<K - 1>(j)) widen(inner.tau[j].v, out.tau[j]);  // τ_{K-1} for now
         if (z_dalpha_active<K - 1>(j)) widen(inner.z_dalpha_dtheta[j].v, out.z_dalpha_dtheta[j]);
       }
       if constexpr (r > 0) {
@@ -367,7 +366,6 @@ class TuningFunctionController {
       if (!tau_active<K>(j)) continue;
       if constexpr (K >= 2) {
         if (tau_active<K - 1>(j)) {
-          out.tau[j] = tau_previous[j];
           detail::add_product(out.tau[j], w[j], z);
           continue;
         }
