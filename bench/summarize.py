@@ -2,8 +2,9 @@
 """Prints the benchmark results (Google Benchmark JSON from backstep_bench) as Markdown tables.
 
 Usage:  python3 bench/summarize.py results/benchmarks.json
-Each benchmark is summarized by its median over the repetitions (the plain run when it was not
-repeated), in real time; counters are taken from the same entry.
+Each benchmark is summarized by its fastest repetition, in real time (on a shared machine
+noise only adds time, and the median still moved by 20 % between runs); counters are taken from
+the same entry. Without the individual repetitions in the file, the median aggregate is used.
 """
 import argparse
 import json
@@ -34,19 +35,21 @@ def cpu_model():
 
 
 def load(path):
-    """{family/argument name without run options: entry} with the median (or only) run."""
+    """{family/argument name without run options: entry} with the fastest (or only) run."""
     data = json.loads(pathlib.Path(path).read_text())
-    chosen = {}
+    fastest, medians = {}, {}
     for entry in data["benchmarks"]:
         # "BM_X/iterations:3/repeats:3" -> "BM_X"; "BM_ChainStep_Dual/4" stays.
         name = "/".join(part for part in entry["run_name"].split("/")
                         if not re.match(r"(iterations|repeats|min_time):", part))
         if entry.get("run_type") == "aggregate":
             if entry.get("aggregate_name") == "median":
-                chosen[name] = entry
-        else:
-            chosen.setdefault(name, entry)  # unrepeated, or failed (then there are no aggregates)
-    return data["context"], chosen
+                medians[name] = entry
+        elif entry.get("error_occurred"):
+            fastest.setdefault(name, entry)  # failed: then there is nothing faster to report
+        elif name not in fastest or time_ns(entry) < time_ns(fastest[name]):
+            fastest[name] = entry
+    return data["context"], {**medians, **fastest}
 
 
 def time_ns(entry):
@@ -88,7 +91,7 @@ def main():
         f"### backstep benchmarks: {cpu_model()}",
         "",
         f"{context.get('num_cpus', '?')} CPUs at {context.get('mhz_per_cpu', '?')} MHz, "
-        f"{context.get('date', '')}. Medians over the repetitions, real time.",
+        f"{context.get('date', '')}. Fastest of the repetitions, real time.",
         "",
     ]
 

@@ -8,10 +8,11 @@ bash scripts/install-deps.sh --bench
 cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build-bench -j "$(nproc)" --target backstep_bench
 mkdir -p results
-# Medians of 5 repetitions (the simulations: 5 repetitions of 2 runs), the repetitions of all
-# benchmarks interleaved at random so that machine noise does not favour one side of a ratio.
+# 5 repetitions (the simulations: 5 of 2 runs each), those of all benchmarks interleaved at
+# random so that machine noise does not favour one side of a ratio; summarize.py reports the
+# fastest repetition of each (all of them are in the JSON file).
 ./build-bench/bench/backstep_bench \
   --benchmark_out=results/benchmarks.json --benchmark_out_format=json \
-  --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
+  --benchmark_repetitions=5 --benchmark_display_aggregates_only=true \
   --benchmark_enable_random_interleaving=true
 python3 bench/summarize.py results/benchmarks.json | tee results/benchmarks.md
