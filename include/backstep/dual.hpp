@@ -68,6 +68,11 @@ inline int lowest_set_bit(std::uint64_t mask) {
   return k;
 #endif
 }
+// f(k) for every set bit k of mask, lowest first.
+template <class M, class F>
+inline void for_each_set_bit(M mask, F&& f) {
+  for (; mask != 0; mask &= mask - 1) f(lowest_set_bit(mask));
+}
 
 // Storage of Dual<T, N>: dense for arithmetic T; for nested T it also records which d_k are
 // held, and copies only those.
@@ -94,10 +99,7 @@ struct DualStorage<T, N, true> {
 
  private:
   void copy_held(const DualStorage& other) {
-    for (auto mask = active; mask != 0; mask &= mask - 1) {
-      const int k = lowest_set_bit(mask);
-      d[k] = other.d[k];
-    }
+    for_each_set_bit(active, [&](int k) { d[k] = other.d[k]; });
   }
 };
 }  // namespace detail
@@ -188,7 +190,7 @@ namespace detail {
 template <class D, class F>
 inline void for_each_direction(typename D::Mask mask, F&& f) {
   if constexpr (D::kSparse) {
-    for (; mask != 0; mask &= mask - 1) f(lowest_set_bit(mask));
+    for_each_set_bit(mask, f);
   } else {
     (void)mask;
     for (int k = 0; k < D::kDirections; ++k) f(k);
@@ -205,14 +207,14 @@ constexpr bool holds(typename D::Mask mask, int k) {
   }
 }
 
-// Kernels writing into `out` at any nesting depth, with no temporary of the full type.
-// `out` must not alias an operand.
-
 #if defined(__GNUC__) || defined(__clang__)
 #define BACKSTEP_ALWAYS_INLINE inline __attribute__((always_inline))
 #else
 #define BACKSTEP_ALWAYS_INLINE inline
 #endif
+
+// Kernels writing into `out` at any nesting depth, with no temporary of the full type.
+// `out` must not alias an operand.
 
 // The product kernels (kSign = +1 or -1):
 //     assign_product<kSign>(out, a, b):  out  = kSign · a · b

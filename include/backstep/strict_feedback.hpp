@@ -116,15 +116,6 @@ struct StrictFeedbackStructure {
       if (rho_index(i) == m - rho_offset) return true;
     return false;
   }
-  /// Is component j of the regressor w_k (spec step k = 1..n) possibly nonzero? w_k[j] collects
-  /// φ_{i,j} for steps i < k (θ_j, j < p) and the β_i x_{i+1} of unknown b_i = Θ_j, i < k-1.
-  /// The same holds for τ_k, which sums w_1..w_k.
-  static constexpr bool regressor_active(int k, int j) {
-    if (j < p) return theta_first_step(j) < k;
-    for (int i = 0; i + 1 < k; ++i)
-      if (b_index(i) == j) return true;
-    return false;
-  }
   /// Number of variables α_k depends on: the size of the dual number that differentiates it.
   static constexpr int alpha_variable_count(int k) {
     int count = 0;

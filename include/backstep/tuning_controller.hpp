@@ -149,21 +149,31 @@ class TuningFunctionController {
     std::array<S, r> rho_dot;          // dϱ̂_k/dt for unknown steps k ≤ K
     S alpha;                           // α_K
   };
+  // w_K[j] ≢ 0, and so τ_K[j] (the sum of w_1..w_K): exactly where α_K depends on Θ̂_j, since
+  // α_K = … − w_Kᵀ Θ̂ and the sets grow with K.
+  template <int K>
+  static constexpr bool tau_active(int j) {
+    return Structure::alpha_depends_on(K, Structure::theta_offset + j);
+  }
+  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂_j ≢ 0: α_{K-1} depends on Θ̂_j.
+  template <int K>
+  static constexpr bool z_dalpha_active(int j) {
+    return K >= 2 && tau_active<K - 1>(j);
+  }
   template <int K>
   static constexpr bool any_z_dalpha_active() {
     for (int j = 0; j < q; ++j)
       if (z_dalpha_active<K>(j)) return true;
     return false;
   }
-  // τ_K[j] (and w_K[j]) ≢ 0.
-  template <int K>
-  static constexpr bool tau_active(int j) {
-    return Structure::regressor_active(K, j);
-  }
-  // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂_j ≢ 0: α_{K-1} depends on Θ̂_j (the sets grow with k).
-  template <int K>
-  static constexpr bool z_dalpha_active(int j) {
-    return K >= 2 && Structure::alpha_depends_on(K - 1, Structure::theta_offset + j);
+  // out = a·b where out holds nothing yet (started = false), else out += a·b.
+  template <class S>
+  static void add_or_start_product(S& out, bool started, const S& a, const S& b) {
+    if (started) {
+      detail::add_product(out, a, b);
+    } else {
+      detail::assign_product(out, a, b);
+    }
   }
 
   // Nested duals of the same width N at every layer.
@@ -362,16 +372,8 @@ class TuningFunctionController {
     }
 
     // τ_K = τ_{K-1} + w_K z_K
-    for (int j = 0; j < q; ++j) {
-      if (!tau_active<K>(j)) continue;
-      if constexpr (K >= 2) {
-        if (tau_active<K - 1>(j)) {
-          detail::add_product(out.tau[j], w[j], z);
-          continue;
-        }
-      }
-      detail::assign_product(out.tau[j], w[j], z);
-    }
+    for (int j = 0; j < q; ++j)
+      if (tau_active<K>(j)) add_or_start_product(out.tau[j], tau_active<K - 1>(j), w[j], z);
 
     // ᾱ_K = -c_K z_K - ζ_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
     S alpha_bar = -gains_.c(i) * z - zeta;
@@ -403,15 +405,10 @@ class TuningFunctionController {
 
     // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
     if constexpr (K >= 2) {
-      for (int j = 0; j < q; ++j) {
-        if (!z_dalpha_active<K>(j)) continue;
-        const S& dadtheta = partial(Structure::theta_offset + j);
-        if (z_dalpha_active<K - 1>(j)) {
-          detail::add_product(out.z_dalpha_dtheta[j], z, dadtheta);
-        } else {
-          detail::assign_product(out.z_dalpha_dtheta[j], z, dadtheta);
-        }
-      }
+      for (int j = 0; j < q; ++j)
+        if (z_dalpha_active<K>(j))
+          add_or_start_product(out.z_dalpha_dtheta[j], z_dalpha_active<K - 1>(j), z,
+                               partial(Structure::theta_offset + j));
     }
   }
 
