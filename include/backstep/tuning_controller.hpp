@@ -338,11 +338,14 @@ class TuningFunctionController {
       for (int j = p; j < q; ++j)
         if (tau_active<K>(j)) w[j] = S(0.0);
     }
+    static_assert([] {
+      for (int k = 0; k < i; ++k)
+        if (!Structure::alpha_depends_on(kPrevious, Structure::x_offset + k)) return false;
+      return true;
+    }(), "α_{K-1} depends on every x_k, k < K-1");
     S zeta = -partial(Structure::t_index);
     for (int k = 0; k < i; ++k) {
-      const int m = Structure::x_offset + k;
-      if (slot[m] < 0) continue;
-      const S& dadx = partial(m);
+      const S& dadx = partial(Structure::x_offset + k);
       const S beta_k = plant_.beta(k, x);
       const S drive = beta_k * x[k + 1];  // β_k x_{k+1}
       const std::array<S, p> phi_k = plant_.phi(k, x);
@@ -361,13 +364,15 @@ class TuningFunctionController {
           if (slot[mr] >= 0) detail::add_product<-1>(zeta, partial(mr), out.rho_dot[k_rho]);
         }
       }
-    }
-    if constexpr (i >= 1) {
-      const S cross = plant_.beta(i - 1, x) * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
-      if constexpr (Structure::kBIndex[i - 1] >= 0) {
-        w[Structure::kBIndex[i - 1]] += cross;
-      } else if (!Structure::is_unknown(i - 1)) {
-        zeta += cross;
+      if constexpr (i >= 1) {
+        if (k == i - 1) {
+          const S cross = beta_k * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
+          if constexpr (Structure::kBIndex[i - 1] >= 0) {
+            w[Structure::kBIndex[i - 1]] += cross;
+          } else if (!Structure::is_unknown(i - 1)) {
+            zeta += cross;
+          }
+        }
       }
     }
 
