@@ -120,12 +120,7 @@ struct Dual : detail::DualStorage<T, N> {
   /// A constant (all derivatives zero). Implicit so that literals mix with duals.
   template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
   Dual(const U& value) {  // NOLINT(runtime/explicit)
-    v = static_cast<T>(value);
-    if constexpr (kSparse) {
-      this->active = 0;
-    } else {
-      d.fill(T(0));
-    }
+    set_constant(value);
   }
 
   /// The independent variable number `direction` (0-based) with the given value.
@@ -134,6 +129,34 @@ struct Dual : detail::DualStorage<T, N> {
     x.d[static_cast<std::size_t>(direction)] = T(1);
     if constexpr (kSparse) x.active = Mask(1) << direction;
     return x;
+  }
+
+  /// *this = value with all derivatives zero, written in place at every layer.
+  template <class U, std::enable_if_t<detail::is_passive_of_v<U, Dual>, int> = 0>
+  void set_constant(const U& value) {
+    if constexpr (std::is_arithmetic_v<U> && is_dual<T>::value) {
+      v.set_constant(value);
+    } else {
+      v = static_cast<T>(value);
+    }
+    if constexpr (kSparse) {
+      this->active = 0;
+    } else {
+      d.fill(T(0));
+    }
+  }
+  /// *this = the variable `value` seeded at `direction` in every layer (what nested
+  /// variable() calls build), written in place.
+  void set_variable(double value, int direction) {
+    if constexpr (is_dual<T>::value) {
+      v.set_variable(value, direction);
+      d[static_cast<std::size_t>(direction)].set_constant(1.0);
+      this->active = Mask(1) << direction;
+    } else {
+      v = value;
+      d.fill(0.0);
+      d[static_cast<std::size_t>(direction)] = 1.0;
+    }
   }
 
   /// Is d_k possibly nonzero (held)? Always true for innermost layers.
@@ -318,6 +341,7 @@ BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b) {
 }
 // Linear kernels, inlined like the products down to the innermost layer:
 //     assign_scaled(out, s, a):        out  = s · a   (s arithmetic)
+//     add_scaled(out, s, a):           out += s · a
 //     assign_sum<kSign>(out, a, b):    out  = a + kSign · b
 //     accumulate<kSign>(a, b):         a   += kSign · b   (a may be b)
 template <class T>
@@ -339,6 +363,28 @@ BACKSTEP_ALWAYS_INLINE void assign_scaled(T& out, double s, const T& a) {
   } else {
     dense_assign(out, [&](int k) { return s * a.d[k]; });
     out.v = s * a.v;
+  }
+}
+
+// out += s · a (s arithmetic; out may be a).
+template <class T>
+void add_scaled(T& out, double s, const T& a) {
+  if constexpr (!is_dual<T>::value) {
+    out += s * a;
+  } else if constexpr (T::kSparse) {
+    const auto mo = out.held_directions(), ma = a.held_directions();
+    for_each_direction<T>(ma, [&](int k) {
+      if (holds<T>(mo, k)) {
+        add_scaled(out.d[k], s, a.d[k]);
+      } else {
+        assign_scaled(out.d[k], s, a.d[k]);
+      }
+    });
+    out.set_held_directions(mo | ma);
+    add_scaled(out.v, s, a.v);
+  } else {
+    dense_assign(out, [&](int k) { return out.d[k] + s * a.d[k]; });
+    out.v += s * a.v;
   }
 }
 

@@ -194,24 +194,20 @@ class TuningFunctionController {
     }
   }
 
-  // The independent variable `value` seeded at `slot` in every layer of R.
-  template <class R>
-  static R seeded(double value, int slot) {
-    if constexpr (is_dual<R>::value) {
-      return R::variable(seeded<typename R::Scalar>(value, slot), slot);
-    } else {
-      (void)slot;
-      return value;
-    }
-  }
-
   // v (pure variables) re-seeded on restricted layers: variable m at slot[m] of every layer,
   // or a constant where slot[m] < 0 (the level does not depend on it).
   template <class S, class R>
   static void seed_restricted(const Variables<S>& v, const std::array<int, kVariables>& slot,
                               Variables<R>& vr) {
-    for (int m = 0; m < kVariables; ++m)
-      vr[m] = slot[m] >= 0 ? seeded<R>(value_of(v[m]), slot[m]) : R(value_of(v[m]));
+    for (int m = 0; m < kVariables; ++m) {
+      if constexpr (!is_dual<R>::value) {
+        vr[m] = value_of(v[m]);
+      } else if (slot[m] >= 0) {
+        vr[m].set_variable(value_of(v[m]), slot[m]);
+      } else {
+        vr[m].set_constant(value_of(v[m]));
+      }
+    }
   }
 
   // f = r written onto the wider layers of Full: component m of every restricted layer becomes
@@ -286,13 +282,11 @@ class TuningFunctionController {
     // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
     Variables<R> vr;
     seed_restricted(v, slot, vr);
-    R a_restricted;
+    Recursion<R, K - 1> inner;
     if constexpr (K == 1) {
-      a_restricted = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
+      inner.alpha = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
     } else {
-      Recursion<R, K - 1> inner;
       evaluate_level<K - 1>(vr, yr, inner);
-      a_restricted = inner.alpha;
       for (int k = 0; k < K - 1; ++k) widen(inner.z[k].v, out.z[k]);
       for (int j = 0; j < q; ++j) {
         if (tau_active<K - 1>(j)) widen(inner.tau[j].v, out.tau[j]);  // τ_{K-1} for now
@@ -305,6 +299,7 @@ class TuningFunctionController {
       }
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
+    const R& a_restricted = inner.alpha;
     struct Widened {
       S v;
       std::array<S, NA> d;
@@ -325,8 +320,8 @@ class TuningFunctionController {
     const auto theta_hat = [&v](int j) -> const S& { return v[Structure::theta_offset + j]; };
 
     // z_K
-    const S z = x[i] - a.v;
-    out.z[i] = z;
+    S& z = out.z[i];
+    detail::assign_sum<-1>(z, x[i], a.v);
 
     // w_K = [φ_K; 0] - Σ_{k<K} ∂a/∂x_k F_k  [+ β_{K-1} z_{K-1} e(b_{K-1})]
     // ζ_K = -∂a/∂t - Σ_{k<K} ∂a/∂x_k f_k - Σ_{k∈U,k<K} ∂a/∂ϱ̂_k ϱ̇_k  [+ β_{K-1} z_{K-1}]
@@ -343,7 +338,8 @@ class TuningFunctionController {
         if (!Structure::alpha_depends_on(kPrevious, Structure::x_offset + k)) return false;
       return true;
     }(), "α_{K-1} depends on every x_k, k < K-1");
-    S zeta = -partial(Structure::t_index);
+    // ᾱ_K accumulates -ζ_K first (the terms of ζ_K with their signs flipped).
+    S alpha_bar = partial(Structure::t_index);
     for (int k = 0; k < i; ++k) {
       const S& dadx = partial(Structure::x_offset + k);
       const S beta_k = plant_.beta(k, x);
@@ -356,21 +352,21 @@ class TuningFunctionController {
       if (const int b = Structure::kBIndex[k]; b >= 0) {
         detail::add_product<-1>(w[b], dadx, drive);  // F_k's b_k component
       } else if (!Structure::is_unknown(k)) {
-        detail::add_product<-1>(zeta, dadx, drive);  // f_k
+        detail::add_product(alpha_bar, dadx, drive);  // f_k
       }
       if constexpr (r > 0) {
         if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
           const int mr = Structure::rho_offset + k_rho;
-          if (slot[mr] >= 0) detail::add_product<-1>(zeta, partial(mr), out.rho_dot[k_rho]);
+          if (slot[mr] >= 0) detail::add_product(alpha_bar, partial(mr), out.rho_dot[k_rho]);
         }
       }
       if constexpr (i >= 1) {
         if (k == i - 1) {
-          const S cross = beta_k * out.z[i - 1];  // cancels b_{K-1} β_{K-1} z_{K-1} z_K
+          // β_{K-1} z_{K-1}: cancels b_{K-1} β_{K-1} z_{K-1} z_K
           if constexpr (Structure::kBIndex[i - 1] >= 0) {
-            w[Structure::kBIndex[i - 1]] += cross;
+            detail::add_product(w[Structure::kBIndex[i - 1]], beta_k, out.z[i - 1]);
           } else if (!Structure::is_unknown(i - 1)) {
-            zeta += cross;
+            detail::add_product<-1>(alpha_bar, beta_k, out.z[i - 1]);
           }
         }
       }
@@ -380,8 +376,8 @@ class TuningFunctionController {
     for (int j = 0; j < q; ++j)
       if (tau_active<K>(j)) add_or_start_product(out.tau[j], tau_active<K - 1>(j), w[j], z);
 
-    // ᾱ_K = -c_K z_K - ζ_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
-    S alpha_bar = -gains_.c(i) * z - zeta;
+    // ᾱ_K = -ζ_K - c_K z_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
+    detail::add_scaled(alpha_bar, -gains_.c(i), z);
     for (int j = 0; j < q; ++j)
       if (tau_active<K>(j)) detail::add_product<-1>(alpha_bar, w[j], theta_hat(j));
     std::array<S, q> gamma_tau;
@@ -402,10 +398,13 @@ class TuningFunctionController {
     const S beta = plant_.beta(i, x);
     if constexpr (Structure::is_unknown(i)) {
       constexpr int k = Structure::rho_index(i);
-      out.alpha = v[Structure::rho_offset + k] * alpha_bar / beta;
-      out.rho_dot[k] = -gains_.gamma(k) * double(Plant::coefficient_sign[i]) * alpha_bar * z;
+      S numerator;
+      detail::assign_product(numerator, v[Structure::rho_offset + k], alpha_bar);
+      detail::assign_quotient(out.alpha, numerator, beta);
+      detail::assign_product(out.rho_dot[k], alpha_bar, z);
+      out.rho_dot[k] *= -gains_.gamma(k) * double(Plant::coefficient_sign[i]);
     } else {
-      out.alpha = alpha_bar / beta;
+      detail::assign_quotient(out.alpha, alpha_bar, beta);
     }
 
     // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
