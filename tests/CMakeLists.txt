@@ -19,6 +19,12 @@ if(TARGET backstep_sim)
   backstep_add_test(test_metrics)
 endif()
 backstep_add_test(test_ehss)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC's -Wfree-nonheap-object misfires on the destructor of AnyReference's std::variant once
+  # the whole test body is inlined (one of the false positives of GCC meta-bug 99098); ASan,
+  # LeakSanitizer and valgrind run this test clean.
+  target_compile_options(test_ehss PRIVATE -Wno-free-nonheap-object)
+endif()
 if(TARGET backstep_ehss_simulation)
   backstep_add_test(test_ehss_simulation LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_study LIBS backstep::ehss_simulation)

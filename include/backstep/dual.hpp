@@ -239,15 +239,27 @@ constexpr bool holds(typename D::Mask mask, int k) {
 // Kernels writing into `out` at any nesting depth, with no temporary of the full type.
 // `out` must not alias an operand.
 
-// The product kernels (kSign = +1 or -1):
+// The product kernels (kSign = +1 or -1, s arithmetic):
 //     assign_product<kSign>(out, a, b):  out  = kSign · a · b
 //     add_product<kSign>(out, a, b):     out += kSign · a · b
+//     add_scaled_product(out, s, a, b):  out += s · a · b
 // They are inlined down to the innermost (dense) layer, which is then a short vector loop
 // inside the sparse layer's loop over its held directions; the sparse layers are functions.
-template <int kSign = +1, class T>
-BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b);
-template <int kSign = +1, class T>
-BACKSTEP_ALWAYS_INLINE void add_product(T& out, const T& a, const T& b);
+// Underneath, one kernel per form takes the factor as a type: Sign<kSign> or Scale.
+template <int kSign>
+struct Sign {
+  template <class U>
+  constexpr U operator()(const U& x) const {
+    return kSign > 0 ? x : -x;
+  }
+};
+struct Scale {
+  double s;
+  template <class U>
+  constexpr U operator()(const U& x) const {
+    return s * x;
+  }
+};
 
 // Innermost layers, Dual<double, N>: out.d[k] = f(k) for every component. The loop writes a
 // local array, copied into `out` after it, so the compiler needs no proof that `out` does not
@@ -260,85 +272,66 @@ BACKSTEP_ALWAYS_INLINE void dense_assign(T& out, F&& f) {
   for (int k = 0; k < T::kDirections; ++k) result[k] = f(k);
   out.d = result;
 }
-template <int kSign, class T>
-constexpr T signed_value(const T& x) {
-  return kSign > 0 ? x : -x;
-}
 
-// out (=|+=) kSign·a·b on innermost layers.
-template <int kSign, bool kAccumulate, class T>
-BACKSTEP_ALWAYS_INLINE void dense_product(T& out, const T& a, const T& b) {
-  const auto av = a.v, bv = b.v;
-  if constexpr (kAccumulate) {
-    dense_assign(out, [&](int k) { return out.d[k] + signed_value<kSign>(a.d[k] * bv + av * b.d[k]); });
-    out.v += signed_value<kSign>(av * bv);
-  } else {
-    dense_assign(out, [&](int k) { return signed_value<kSign>(a.d[k] * bv + av * b.d[k]); });
-    out.v = signed_value<kSign>(av * bv);
-  }
-}
+// out = factor(a · b) (kAccumulate false) or out += factor(a · b).
+template <bool kAccumulate, class T, class Factor>
+BACKSTEP_ALWAYS_INLINE void product_kernel(T& out, const T& a, const T& b, Factor factor);
 
-template <int kSign, class T>
-void sparse_add_product(T& out, const T& a, const T& b) {
-  const auto ma = a.held_directions(), mb = b.held_directions(), mo = out.held_directions();
+template <bool kAccumulate, class T, class Factor>
+void sparse_product_kernel(T& out, const T& a, const T& b, Factor factor) {
+  const auto ma = a.held_directions(), mb = b.held_directions();
+  const auto mo = kAccumulate ? out.held_directions() : typename T::Mask(0);
   for_each_direction<T>(ma | mb, [&](int k) {
     const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
     if (holds<T>(mo, k)) {
-      if (in_a) add_product<kSign>(out.d[k], a.d[k], b.v);
-      if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
+      if (in_a) product_kernel<true>(out.d[k], a.d[k], b.v, factor);
+      if (in_b) product_kernel<true>(out.d[k], a.v, b.d[k], factor);
     } else if (in_a) {
-      assign_product<kSign>(out.d[k], a.d[k], b.v);
-      if (in_b) add_product<kSign>(out.d[k], a.v, b.d[k]);
+      product_kernel<false>(out.d[k], a.d[k], b.v, factor);
+      if (in_b) product_kernel<true>(out.d[k], a.v, b.d[k], factor);
     } else {
-      assign_product<kSign>(out.d[k], a.v, b.d[k]);
+      product_kernel<false>(out.d[k], a.v, b.d[k], factor);
     }
   });
   out.set_held_directions(mo | ma | mb);
-  add_product<kSign>(out.v, a.v, b.v);
-}
-template <int kSign, class T>
-void sparse_assign_product(T& out, const T& a, const T& b) {
-  const auto ma = a.held_directions(), mb = b.held_directions();
-  for_each_direction<T>(ma | mb, [&](int k) {
-    if (holds<T>(ma, k)) {
-      assign_product<kSign>(out.d[k], a.d[k], b.v);
-      if (holds<T>(mb, k)) add_product<kSign>(out.d[k], a.v, b.d[k]);
-    } else {
-      assign_product<kSign>(out.d[k], a.v, b.d[k]);
-    }
-  });
-  out.set_held_directions(ma | mb);
-  assign_product<kSign>(out.v, a.v, b.v);
+  product_kernel<kAccumulate>(out.v, a.v, b.v, factor);
 }
 
-template <int kSign, class T>
-BACKSTEP_ALWAYS_INLINE void add_product(T& out, const T& a, const T& b) {
+template <bool kAccumulate, class T, class Factor>
+BACKSTEP_ALWAYS_INLINE void product_kernel(T& out, const T& a, const T& b, Factor factor) {
   if constexpr (!is_dual<T>::value) {
-    if constexpr (kSign > 0) {
-      out += a * b;
+    if constexpr (kAccumulate) {
+      out += factor(a * b);
     } else {
-      out -= a * b;
+      out = factor(a * b);
     }
   } else if constexpr (T::kSparse) {
-    sparse_add_product<kSign>(out, a, b);
+    sparse_product_kernel<kAccumulate>(out, a, b, factor);
   } else {  // innermost layer: T::Scalar is arithmetic
-    dense_product<kSign, true>(out, a, b);
-  }
-}
-template <int kSign, class T>
-BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b) {
-  if constexpr (!is_dual<T>::value) {
-    if constexpr (kSign > 0) {
-      out = a * b;
+    const auto av = a.v, bv = b.v;
+    if constexpr (kAccumulate) {
+      dense_assign(out, [&](int k) { return out.d[k] + factor(a.d[k] * bv + av * b.d[k]); });
+      out.v += factor(av * bv);
     } else {
-      out = -(a * b);
+      dense_assign(out, [&](int k) { return factor(a.d[k] * bv + av * b.d[k]); });
+      out.v = factor(av * bv);
     }
-  } else if constexpr (T::kSparse) {
-    sparse_assign_product<kSign>(out, a, b);
-  } else {
-    dense_product<kSign, false>(out, a, b);
   }
 }
+
+template <int kSign = +1, class T>
+BACKSTEP_ALWAYS_INLINE void assign_product(T& out, const T& a, const T& b) {
+  product_kernel<false>(out, a, b, Sign<kSign>{});
+}
+template <int kSign = +1, class T>
+BACKSTEP_ALWAYS_INLINE void add_product(T& out, const T& a, const T& b) {
+  product_kernel<true>(out, a, b, Sign<kSign>{});
+}
+template <class T>
+BACKSTEP_ALWAYS_INLINE void add_scaled_product(T& out, double s, const T& a, const T& b) {
+  product_kernel<true>(out, a, b, Scale{s});
+}
+
 // Linear kernels, inlined like the products down to the innermost layer:
 //     assign_scaled(out, s, a):        out  = s · a   (s arithmetic)
 //     add_scaled(out, s, a):           out += s · a
@@ -413,7 +406,7 @@ BACKSTEP_ALWAYS_INLINE void assign_sum(T& out, const T& a, const T& b) {
   } else if constexpr (T::kSparse) {
     sparse_assign_sum<kSign>(out, a, b);
   } else {
-    dense_assign(out, [&](int k) { return a.d[k] + signed_value<kSign>(b.d[k]); });
+    dense_assign(out, [&](int k) { return a.d[k] + Sign<kSign>{}(b.d[k]); });
     out.v = kSign > 0 ? a.v + b.v : a.v - b.v;
   }
 }
@@ -434,7 +427,7 @@ void accumulate(Dual<T, N>& a, const Dual<T, N>& b) {
     });
     a.set_held_directions(ma | mb);
   } else {
-    dense_assign(a, [&](int k) { return a.d[k] + signed_value<kSign>(b.d[k]); });
+    dense_assign(a, [&](int k) { return a.d[k] + Sign<kSign>{}(b.d[k]); });
   }
   if constexpr (kSign > 0) {
     a.v += b.v;

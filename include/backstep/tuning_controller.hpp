@@ -380,18 +380,13 @@ class TuningFunctionController {
     detail::add_scaled(alpha_bar, -gains_.c(i), z);
     for (int j = 0; j < q; ++j)
       if (tau_active<K>(j)) detail::add_product<-1>(alpha_bar, w[j], theta_hat(j));
-    std::array<S, q> gamma_tau;
-    multiply_gamma<K>(out.tau, gamma_tau);
-    for (int j = 0; j < q; ++j) {
-      const int m = Structure::theta_offset + j;
-      if (slot[m] >= 0) detail::add_product(alpha_bar, partial(m), gamma_tau[j]);
-    }
+    add_gamma_form<K>(
+        alpha_bar, [](int j) { return slot[Structure::theta_offset + j] >= 0; },
+        [&](int j) -> const S& { return partial(Structure::theta_offset + j); }, out.tau);
     if constexpr (any_z_dalpha_active<K - 1>()) {
-      std::array<S, q> gamma_w;
-      multiply_gamma<K>(w, gamma_w);
-      for (int j = 0; j < q; ++j)
-        if (z_dalpha_active<K - 1>(j))
-          detail::add_product(alpha_bar, out.z_dalpha_dtheta[j], gamma_w[j]);
+      add_gamma_form<K>(
+          alpha_bar, [](int j) { return z_dalpha_active<K - 1>(j); },
+          [&](int j) -> const S& { return out.z_dalpha_dtheta[j]; }, w);
     }
 
     // α_K = ᾱ_K / β_K, or ϱ̂_K ᾱ_K / β_K with dϱ̂_K/dt = -γ_K s_K ᾱ_K z_K for unknown b_K
@@ -416,13 +411,28 @@ class TuningFunctionController {
     }
   }
 
+  // out += Σ_j c(j) (Γ in)_j over the j where has_c(j) (a subset of tau_active<K>), reading
+  // `in` where tau_active<K>. With a diagonal Γ each term is one scaled product.
+  template <int K, class S, class HasC, class C>
+  void add_gamma_form(S& out, HasC has_c, C c, const std::array<S, q>& in) const {
+    if (gamma_is_diagonal_) {
+      for (int j = 0; j < q; ++j)
+        if (has_c(j)) detail::add_scaled_product(out, gains_.Gamma(j, j), c(j), in[j]);
+      return;
+    }
+    std::array<S, q> gamma_in;
+    multiply_gamma<K>(in, gamma_in);
+    for (int j = 0; j < q; ++j)
+      if (has_c(j)) detail::add_product(out, c(j), gamma_in[j]);
+  }
+
   // out = Γ in, reading only the entries of `in` where tau_active<K>. With a diagonal Γ only
   // those entries of `out` are written; with a full Γ all are.
   template <int K, class S, class Out>
   void multiply_gamma(const std::array<S, q>& in, Out& out) const {
     if (gamma_is_diagonal_) {
       for (int j = 0; j < q; ++j)
-        if (tau_active<K>(j)) out[j] = gains_.Gamma(j, j) * in[j];
+        if (tau_active<K>(j)) detail::assign_scaled(out[j], gains_.Gamma(j, j), in[j]);
       return;
     }
     for (int j = 0; j < q; ++j) {
