@@ -148,6 +148,57 @@ TEST(Dual, SparseNestedLayersHoldOnlyNonzeroComponents) {
   expect_relative(k.v.v, -(cv + yv - xv));
 }
 
+TEST(Dual, QuotientsOfNestedDualsGiveThirdDerivatives) {
+  // f(t) = 1/(2 - t) and g(t) = t/(2 - t) = 2f - 1, through the quotient of two duals and
+  // through a number over a dual: f^(k) = k!/(2 - t)^(k+1).
+  using J1 = Dual<double, 1>;
+  using J2 = Dual<J1, 1>;
+  using J3 = Dual<J2, 1>;
+  const double t = 0.7, r = 1.0 / (2.0 - t);
+  const J3 x = J3::variable(J2::variable(J1::variable(t, 0), 0), 0);
+  const J3 f_scalar = 1.0 / (2.0 - x);
+  const J3 f_dual = J3(1.0) / (2.0 - x);
+  const J3 g = x / (2.0 - x);
+  const double expected[4] = {r, r * r, 2 * r * r * r, 6 * r * r * r * r};
+  for (const J3* f : {&f_scalar, &f_dual}) {
+    expect_relative(f->v.v.v, expected[0]);
+    expect_relative(f->derivative(0).v.v, expected[1]);
+    expect_relative(f->derivative(0).derivative(0).v, expected[2], 8 * kTight);
+    expect_relative(f->derivative(0).derivative(0).d[0], expected[3], 16 * kTight);
+  }
+  expect_relative(g.v.v.v, 2 * expected[0] - 1.0);
+  expect_relative(g.derivative(0).derivative(0).d[0], 2 * expected[3], 16 * kTight);
+}
+
+TEST(Dual, InPlaceSeedingMatchesTheConstructors) {
+  using Inner = Dual<double, 3>;
+  using Middle = Dual<Inner, 3>;
+  using Outer = Dual<Middle, 3>;
+  const double xv = -0.4;
+  const Outer built = Outer::variable(Middle::variable(Inner::variable(xv, 1), 1), 1);
+  const Outer y = Outer::variable(Middle::variable(Inner::variable(0.3, 0), 0), 0);
+  const Outer z = Outer::variable(Middle::variable(Inner::variable(1.1, 2), 2), 2);
+  Outer seeded = y * z * y;  // holds directions 0 and 2 at every layer before the reset
+  ASSERT_TRUE(seeded.has_derivative(0) && seeded.v.has_derivative(2));
+  seeded.set_variable(xv, 1);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(seeded.has_derivative(k), built.has_derivative(k)) << k;
+    EXPECT_EQ(seeded.v.has_derivative(k), built.v.has_derivative(k)) << k;
+    EXPECT_EQ(seeded.derivative(k).derivative(k).d[k], built.derivative(k).derivative(k).d[k]);
+    EXPECT_EQ(seeded.v.v.d[k], built.v.v.d[k]) << k;
+  }
+  EXPECT_EQ(seeded.v.v.v, xv);
+  EXPECT_EQ(seeded.derivative(1).v.v, 1.0);
+
+  seeded.set_constant(2.5);  // every layer drops its derivatives
+  EXPECT_EQ(seeded.v.v.v, 2.5);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_FALSE(seeded.has_derivative(k)) << k;
+    EXPECT_FALSE(seeded.v.has_derivative(k)) << k;
+    EXPECT_EQ(seeded.v.v.d[k], 0.0) << k;
+  }
+}
+
 TEST(Dual, ComparisonsUseValuesAndValueOfStripsNesting) {
   using Outer = Dual<Dual<double, 1>, 2>;
   const Outer a = Outer::variable(Dual<double, 1>::variable(2.5, 0), 1);
