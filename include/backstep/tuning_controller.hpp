@@ -14,8 +14,8 @@
 // of w_K, τ_K and Σ z_k ∂α_{k-1}/∂Θ̂ that the plant's structure makes zero are never formed
 // (2.2x on the EHSS), and the nested layers skip their zero components at run time (dual.hpp,
 // 3x more). Every value is written where it is consumed: variables are seeded in place, and
-// products, quotients and the terms of ᾱ_K go straight into their results (1.3x more, with the
-// constants). Nothing is allocated on the heap.
+// products, quotients and the terms of ᾱ_K go straight into their results (1.4x more).
+// Nothing is allocated on the heap.
 #pragma once
 
 #include <array>
