@@ -359,26 +359,34 @@ BACKSTEP_ALWAYS_INLINE void assign_scaled(T& out, double s, const T& a) {
   }
 }
 
-// out += s · a (s arithmetic; out may be a).
-template <class T>
-void add_scaled(T& out, double s, const T& a) {
+// out += factor(a), for accumulate and add_scaled (out may be a).
+template <class T, class Factor>
+void add_kernel(T& out, const T& a, Factor factor) {
   if constexpr (!is_dual<T>::value) {
-    out += s * a;
+    out += factor(a);
   } else if constexpr (T::kSparse) {
     const auto mo = out.held_directions(), ma = a.held_directions();
     for_each_direction<T>(ma, [&](int k) {
       if (holds<T>(mo, k)) {
-        add_scaled(out.d[k], s, a.d[k]);
+        add_kernel(out.d[k], a.d[k], factor);
       } else {
-        assign_scaled(out.d[k], s, a.d[k]);
+        assign_scaled(out.d[k], factor(1.0), a.d[k]);
       }
     });
     out.set_held_directions(mo | ma);
-    add_scaled(out.v, s, a.v);
+    add_kernel(out.v, a.v, factor);
   } else {
-    dense_assign(out, [&](int k) { return out.d[k] + s * a.d[k]; });
-    out.v += s * a.v;
+    dense_assign(out, [&](int k) { return out.d[k] + factor(a.d[k]); });
+    out.v += factor(a.v);
   }
+}
+template <class T>
+BACKSTEP_ALWAYS_INLINE void add_scaled(T& out, double s, const T& a) {
+  add_kernel(out, a, Scale{s});
+}
+template <int kSign, class T>
+BACKSTEP_ALWAYS_INLINE void accumulate(T& a, const T& b) {
+  add_kernel(a, b, Sign<kSign>{});
 }
 
 template <int kSign, class T>
@@ -402,39 +410,15 @@ void sparse_assign_sum(T& out, const T& a, const T& b) {
 template <int kSign, class T>
 BACKSTEP_ALWAYS_INLINE void assign_sum(T& out, const T& a, const T& b) {
   if constexpr (!is_dual<T>::value) {
-    out = kSign > 0 ? a + b : a - b;
+    out = a + Sign<kSign>{}(b);
   } else if constexpr (T::kSparse) {
     sparse_assign_sum<kSign>(out, a, b);
   } else {
     dense_assign(out, [&](int k) { return a.d[k] + Sign<kSign>{}(b.d[k]); });
-    out.v = kSign > 0 ? a.v + b.v : a.v - b.v;
+    out.v = a.v + Sign<kSign>{}(b.v);
   }
 }
 
-template <int kSign, class T, int N>
-void accumulate(Dual<T, N>& a, const Dual<T, N>& b) {
-  using D = Dual<T, N>;
-  if constexpr (D::kSparse) {
-    const auto ma = a.held_directions(), mb = b.held_directions();
-    for_each_direction<D>(mb, [&](int k) {
-      if (!holds<D>(ma, k)) {
-        assign_scaled(a.d[k], double(kSign), b.d[k]);
-      } else if constexpr (kSign > 0) {
-        a.d[k] += b.d[k];
-      } else {
-        a.d[k] -= b.d[k];
-      }
-    });
-    a.set_held_directions(ma | mb);
-  } else {
-    dense_assign(a, [&](int k) { return a.d[k] + Sign<kSign>{}(b.d[k]); });
-  }
-  if constexpr (kSign > 0) {
-    a.v += b.v;
-  } else {
-    a.v -= b.v;
-  }
-}
 }  // namespace detail
 
 template <class T, int N>
@@ -471,7 +455,7 @@ void assign_quotient(T& out, const T& a, const T& b) {
     using Inner = typename T::Scalar;
     Inner inverse, slope;  // 1 / b.v and (a/b).v / b.v
     assign_quotient(inverse, Inner(1.0), b.v);
-    assign_quotient(out.v, a.v, b.v);
+    assign_product(out.v, a.v, inverse);
     assign_product(slope, out.v, inverse);
     const auto ma = a.held_directions(), mb = b.held_directions();
     for_each_direction<T>(ma | mb, [&](int k) {

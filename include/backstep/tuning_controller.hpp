@@ -86,7 +86,6 @@ class TuningFunctionController {
     evaluate_level<n>(v, yr, top);
     out.u = top.alpha;
     for (int i = 0; i < n; ++i) out.z(i) = top.z[i];
-    out.theta_hat_dot.setZero();  // entries of parameters that enter no step stay zero
     multiply_gamma<n>(top.tau, out.theta_hat_dot);
     for (int k = 0; k < r; ++k) out.rho_hat_dot(k) = top.rho_dot[k];
   }
@@ -428,15 +427,9 @@ class TuningFunctionController {
       if (has_c(j)) detail::add_product(out, c(j), gamma_in[j]);
   }
 
-  // out = Γ in, reading only the entries of `in` where tau_active<K>. With a diagonal Γ only
-  // those entries of `out` are written; with a full Γ all are.
+  // out = Γ in, reading only the entries of `in` where tau_active<K>; all of `out` is written.
   template <int K, class S, class Out>
   void multiply_gamma(const std::array<S, q>& in, Out& out) const {
-    if (gamma_is_diagonal_) {
-      for (int j = 0; j < q; ++j)
-        if (tau_active<K>(j)) detail::assign_scaled(out[j], gains_.Gamma(j, j), in[j]);
-      return;
-    }
     for (int j = 0; j < q; ++j) {
       S sum(0.0);
       for (int l = 0; l < q; ++l)
