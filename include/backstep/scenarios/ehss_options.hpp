@@ -1,0 +1,65 @@
+// The options of one EHSS run as a front end takes them (ehss_sim's flags, the Python
+// package's keyword arguments), their defaults, and their validation into an EhssScenario.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "backstep/scenarios/ehss_simulation.hpp"
+
+namespace backstep::sim {
+
+/// One run's options with ehss_sim's defaults. Names of the options in errors are ehss_sim's
+/// flags without the dashes ("output-step"); the Python package spells them with '_'.
+struct EhssRunOptions {
+  std::string reference_case = "step";     ///< "step" or "sine"
+  std::optional<double> duration_s;        ///< simulated time (s); absent: 2 for step, 10 for sine
+  std::vector<double> gains{100.0, 100.0, 50.0, 50.0, 50.0};  ///< c1..c5 (1/s)
+  double gamma = 1.0;                      ///< adaptation rate factor; 0: no adaptation
+  std::string plant = "real";              ///< "real" or "matched"
+  std::string controller = "closed-form";  ///< "closed-form" or "dual"
+  double relative_tolerance = 1e-8;        ///< CVODE rtol
+  double absolute_tolerance = 1e-10;       ///< CVODE atol (per-unit states)
+  double output_step_s = 1e-3;             ///< output grid step (s)
+  long long max_steps = 500000;            ///< CVODE steps between two output times
+  long long max_rows = 10'000'000;         ///< refuse a run that would produce more rows
+  double sample_rate_hz = 0.0;             ///< 0: continuous controller
+  bool noise = false;                      ///< default sensor noise (sampled runs only)
+  double noise_scale = 1.0;                ///< factor on the noise's σ
+  std::uint64_t seed = 0;                  ///< of the sensor noise
+  long long delay_samples = 0;             ///< computation delay of a sampled run (samples)
+  std::optional<double> spool_limit_m;     ///< spool command saturation ±M (m); absent: none
+  bool modes = false;                      ///< linearize the continuous loop every 10 ms
+  std::string design = "thesis";           ///< "thesis" or "robust"
+};
+
+/// Limits shared by the front ends.
+constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;  // SimulationOptions::kMaxIntervals
+constexpr long long kMaxDelaySamples = 1'000'000;
+constexpr double kMinGamma = 1e-100;
+constexpr double kMaxGamma = 1e100;
+/// Interval of the mode analysis when EhssRunOptions::modes is set (s).
+constexpr double kModesInterval_s = 0.01;
+
+/// A bad option: what() is "<option>: <why>", option() the option's name.
+class EhssOptionError : public std::invalid_argument {
+ public:
+  EhssOptionError(const std::string& option, const std::string& why)
+      : std::invalid_argument(option + ": " + why), option_(option) {}
+  const std::string& option() const { return option_; }
+
+ private:
+  std::string option_;
+};
+
+/// The scenario these options describe. Throws EhssOptionError for the first bad option, with
+/// the rules of ehss_sim: finite numbers (a subnormal is out of range, as its text would be),
+/// positive or >= 0 as each flag says, five positive gains, γ = 0 or one that keeps Γ a
+/// normal number, the output step within the duration, at most max_rows rows, noise, delay
+/// and a sample period within the duration only for a sampled run, modes only continuous.
+EhssScenario ehss_scenario_from_options(const EhssRunOptions& options);
+
+}  // namespace backstep::sim

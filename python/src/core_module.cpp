@@ -1,0 +1,287 @@
+// backstep._core: the EHSS application (scenario runner, studies, parameter sets) for the
+// Python package. The package's Python layer converts and checks the argument types; the
+// values are checked here by the library (ehss_scenario_from_options). Every simulation runs
+// with the GIL released and touches no Python object until it has returned.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "backstep/ehss/parameters.hpp"
+#include "backstep/scenarios/ehss_options.hpp"
+#include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/scenarios/ehss_study.hpp"
+#include "backstep/sim/trace.hpp"
+
+namespace py = pybind11;
+using namespace backstep::sim;
+
+namespace {
+
+// The trace by columns in C++ memory; each column becomes a NumPy array without a copy.
+class ColumnTrace final : public TraceSink {
+ public:
+  explicit ColumnTrace(std::size_t expected_rows) : expected_rows_(expected_rows) {}
+  void header(const std::vector<std::string>& columns) override {
+    names_ = columns;
+    columns_.assign(columns.size(), {});
+    for (auto& column : columns_) column.reserve(expected_rows_);
+  }
+  void row(const std::vector<double>& values) override {
+    if (values.size() != columns_.size()) throw std::logic_error("ColumnTrace: row width differs from header");
+    for (std::size_t i = 0; i < values.size(); ++i) columns_[i].push_back(values[i]);
+  }
+  const std::vector<std::string>& names() const { return names_; }
+  std::vector<std::vector<double>>& columns() { return columns_; }
+
+ private:
+  std::size_t expected_rows_;
+  std::vector<std::string> names_;
+  std::vector<std::vector<double>> columns_;
+};
+
+py::array_t<double> to_numpy(std::vector<double>&& values) {
+  auto* owned = new std::vector<double>(std::move(values));
+  py::capsule owner(owned, [](void* p) { delete static_cast<std::vector<double>*>(p); });
+  return py::array_t<double>(static_cast<py::ssize_t>(owned->size()), owned->data(), owner);
+}
+
+py::object real_or_none(double value) { return std::isnan(value) ? py::object(py::none()) : py::object(py::float_(value)); }
+
+py::dict statistics_dict(const CvodeStatistics& s) {
+  py::dict d;
+  d["steps"] = s.steps;
+  d["rhs_evaluations"] = s.rhs_evaluations;
+  d["rhs_evaluations_for_jacobian"] = s.rhs_evaluations_for_jacobian;
+  d["jacobian_evaluations"] = s.jacobian_evaluations;
+  d["linear_solver_setups"] = s.linear_solver_setups;
+  d["error_test_failures"] = s.error_test_failures;
+  d["nonlinear_iterations"] = s.nonlinear_iterations;
+  d["nonlinear_convergence_failures"] = s.nonlinear_convergence_failures;
+  d["last_step_size_s"] = s.last_step_size;
+  d["current_time_s"] = s.current_time;
+  d["last_order"] = s.last_order;
+  d["restarts"] = s.restarts;
+  return d;
+}
+
+py::dict metrics_dict(const EhssRunResult& r) {
+  py::dict d;
+  d["max_abs_error_m"] = r.max_abs_error_m;
+  d["rms_error_m"] = r.rms_error_m;
+  d["final_abs_error_m"] = r.final_abs_error_m;
+  d["peak_abs_u_m"] = r.peak_abs_u_m;
+  d["peak_abs_load_pressure_pa"] = r.peak_abs_load_pressure_pa;
+  d["settling_time_s"] = real_or_none(r.settling_time_s);
+  d["rms_error_after_2s_m"] = real_or_none(r.rms_error_after_2s_m);
+  d["rows"] = r.rows;
+  d["wall_time_s"] = r.wall_time_s;
+  return d;
+}
+
+py::dict modes_dict(const std::vector<EhssModeSample>& modes) {
+  std::vector<double> t, fastest, damping, euler, sampled, re, im, growing;
+  for (const auto& m : modes) {
+    t.push_back(m.t);
+    fastest.push_back(m.fastest_rad_s);
+    damping.push_back(m.fastest_damping);
+    euler.push_back(m.max_stable_period_s);
+    sampled.push_back(m.sampled_max_stable_period_s);
+    re.push_back(m.limiting_real);
+    im.push_back(m.limiting_imag);
+    growing.push_back(m.growing_modes);
+  }
+  py::dict d;  // the columns of ehss_sim --modes
+  d["t"] = to_numpy(std::move(t));
+  d["fastest_rad_s"] = to_numpy(std::move(fastest));
+  d["fastest_damping"] = to_numpy(std::move(damping));
+  d["euler_max_period_s"] = to_numpy(std::move(euler));
+  d["limiting_re_rad_s"] = to_numpy(std::move(re));
+  d["limiting_im_rad_s"] = to_numpy(std::move(im));
+  d["growing_modes"] = to_numpy(std::move(growing));
+  d["sampled_max_period_s"] = to_numpy(std::move(sampled));
+  return d;
+}
+
+// One run: its trace, outcome, metrics and CVODE statistics.
+py::dict run_simulation(const EhssRunOptions& options) {
+  const EhssScenario scenario = ehss_scenario_from_options(options);  // throws EhssOptionError
+  const auto rows = static_cast<std::size_t>(scenario.simulation.interval_count() + 1.0);
+  ColumnTrace trace(rows);
+  EhssRunResult result;
+  {
+    py::gil_scoped_release release;
+    result = run_ehss_simulation(scenario, trace);
+  }
+  py::dict out;
+  py::dict columns;
+  for (std::size_t i = 0; i < trace.names().size(); ++i)
+    columns[py::str(trace.names()[i])] = to_numpy(std::move(trace.columns()[i]));
+  out["trace"] = columns;
+  out["completed"] = result.outcome.completed;
+  out["failure"] = result.outcome.failure;
+  out["last_output_time_s"] = result.outcome.last_output_time;
+  out["metrics"] = metrics_dict(result);
+  out["statistics"] = statistics_dict(result.outcome.statistics);
+  out["modes"] = options.modes ? py::object(modes_dict(result.modes)) : py::object(py::none());
+  return out;
+}
+
+const char* case_name(EhssCase c) { return c == EhssCase::step ? "step" : "sine"; }
+
+py::dict parameters_dict(const backstep::ehss::PhysicalParameters& p) {
+  py::dict d;
+  d["ram_area_m2"] = p.ram_area_m2;
+  d["total_volume_m3"] = p.total_volume_m3;
+  d["bulk_modulus_pa"] = p.bulk_modulus_pa;
+  d["leakage_m3_per_s_pa"] = p.leakage_m3_per_s_pa;
+  d["flow_gain_m2_per_s_sqrt_pa"] = p.flow_gain_m2_per_s_sqrt_pa;
+  d["supply_pressure_pa"] = p.supply_pressure_pa;
+  d["mass_kg"] = p.mass_kg;
+  d["valve_frequency_rad_s"] = p.valve_frequency_rad_s;
+  d["valve_damping"] = p.valve_damping;
+  d["friction_position_n_per_m2"] = p.friction_position_n_per_m2;
+  d["friction_velocity_n_s2_per_m2"] = p.friction_velocity_n_s2_per_m2;
+  return d;
+}
+
+// A study run as one table row: the columns of ehss_sim study's summary.csv (metrics at full
+// precision, None where the CSV leaves a field empty) without wall_s, which is not
+// reproducible; for a robustness draw its index and the plant's parameters ("plant_<name>").
+py::dict row_of(const StudyRunResult& r) {
+  const EhssScenario& s = r.run.scenario;
+  const bool pid = r.run.controller == "pid";
+  const bool ok = r.ok();
+  auto metric = [ok](double value) { return ok ? real_or_none(value) : py::object(py::none()); };
+  py::dict row;
+  if (r.run.draw >= 0) row["draw"] = r.run.draw;
+  row["case"] = case_name(s.reference_case);
+  row["design"] = pid ? py::object(py::none()) : py::object(py::str(r.run.design));
+  row["controller"] = r.run.controller;
+  row["c"] = pid ? py::object(py::none()) : py::object(py::str(r.run.gains));
+  row["gamma"] = pid ? py::object(py::none()) : py::object(py::float_(s.gamma));
+  row["sample_rate_hz"] = s.sampling.sample_rate_hz;
+  row["noise"] = s.sampling.noise;
+  row["max_abs_e"] = metric(r.result.max_abs_error_m);
+  row["rms_e"] = metric(r.result.rms_error_m);
+  row["rms_e_after_2s"] = metric(r.result.rms_error_after_2s_m);
+  row["final_abs_e"] = metric(r.result.final_abs_error_m);
+  row["settling_time"] = metric(s.reference_case == EhssCase::step ? r.result.settling_time_s : NAN);
+  row["peak_abs_u"] = metric(r.result.peak_abs_u_m);
+  row["peak_abs_PL"] = metric(r.result.peak_abs_load_pressure_pa);
+  row["steps"] = r.result.outcome.statistics.steps;
+  row["group"] = r.run.group;
+  row["run"] = r.run.name;
+  row["status"] = ok ? "ok" : "failed";
+  row["diverged_at_s"] = ok ? py::object(py::none()) : py::object(py::float_(r.result.outcome.last_output_time));
+  row["failure"] = ok ? py::object(py::none()) : py::object(py::str(r.error));
+  if (r.run.draw >= 0)
+    for (const auto& item : parameters_dict(s.plant_parameters))
+      row[py::str("plant_" + item.first.cast<std::string>())] = item.second;
+  return row;
+}
+
+std::vector<StudyRunResult> run_all(const std::vector<StudyRun>& runs, int jobs) {
+  py::gil_scoped_release release;
+  return run_study_runs(runs, {}, jobs, nullptr);
+}
+
+py::list rows_of(const std::vector<StudyRunResult>& results) {
+  py::list rows;
+  for (const auto& r : results) rows.append(row_of(r));
+  return rows;
+}
+
+// The runs of robustness draw `draw` alone: the plant comes from seed + draw, so the same draw
+// gives the same runs whichever draws are run with it, wherever.
+py::list robustness_draw(int draw, std::uint64_t seed, double spread, bool sampled) {
+  if (draw < 0) throw py::value_error("draw: must be >= 0, got " + std::to_string(draw));
+  if (!(spread >= 0.0 && spread < 1.0)) throw py::value_error("spread: must be from 0 to below 1");
+  std::vector<StudyRun> runs;
+  for (StudyRun& run : robustness_runs(draw + 1, seed, spread, sampled ? draw + 1 : 0))
+    if (run.draw == draw) runs.push_back(std::move(run));
+  return rows_of(run_all(runs, 1));
+}
+
+std::vector<StudyRun> without_traces(std::vector<StudyRun> runs) {
+  for (StudyRun& run : runs) run.keep_trace = false;
+  return runs;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "backstep's EHSS application, compiled (use the backstep package, not this module)";
+  m.attr("__version__") = BACKSTEP_VERSION;
+
+  // An option the library refused: args = (option name as ehss_sim spells it, message).
+  static PyObject* option_error = PyErr_NewException("backstep._core.OptionError", PyExc_ValueError, nullptr);
+  m.attr("OptionError") = py::handle(option_error);
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const EhssOptionError& e) {
+      PyErr_SetObject(option_error, py::make_tuple(e.option(), std::string(e.what())).ptr());
+    } catch (const std::invalid_argument& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+
+  py::class_<EhssRunOptions>(m, "RunOptions", "One EHSS run's options (ehss_sim's flags and defaults)")
+      .def(py::init<>())
+      .def_readwrite("case", &EhssRunOptions::reference_case)
+      .def_readwrite("duration", &EhssRunOptions::duration_s)
+      .def_readwrite("gains", &EhssRunOptions::gains)
+      .def_readwrite("gamma", &EhssRunOptions::gamma)
+      .def_readwrite("plant", &EhssRunOptions::plant)
+      .def_readwrite("controller", &EhssRunOptions::controller)
+      .def_readwrite("rtol", &EhssRunOptions::relative_tolerance)
+      .def_readwrite("atol", &EhssRunOptions::absolute_tolerance)
+      .def_readwrite("output_step", &EhssRunOptions::output_step_s)
+      .def_readwrite("max_steps", &EhssRunOptions::max_steps)
+      .def_readwrite("max_rows", &EhssRunOptions::max_rows)
+      .def_readwrite("sample_rate", &EhssRunOptions::sample_rate_hz)
+      .def_readwrite("noise", &EhssRunOptions::noise)
+      .def_readwrite("noise_scale", &EhssRunOptions::noise_scale)
+      .def_readwrite("seed", &EhssRunOptions::seed)
+      .def_readwrite("delay_samples", &EhssRunOptions::delay_samples)
+      .def_readwrite("spool_limit", &EhssRunOptions::spool_limit_m)
+      .def_readwrite("modes", &EhssRunOptions::modes)
+      .def_readwrite("design", &EhssRunOptions::design);
+
+  m.def("simulate", &run_simulation, py::arg("options"),
+        "Run one EHSS scenario (GIL released); returns trace columns, outcome, metrics, CVODE statistics");
+  m.def("robustness_draw", &robustness_draw, py::arg("draw"), py::arg("seed"), py::arg("spread"),
+        py::arg("sampled"), "The summary rows of one robustness draw's runs (run one after the other)");
+  m.def(
+      "design_study",
+      [](int jobs) { return rows_of(run_all(without_traces(design_study_runs()), jobs)); },
+      py::arg("jobs"), "The summary rows of the design-parameter study and baselines (16 runs)");
+  m.def(
+      "sampled_study",
+      [](bool long_study, int jobs) { return rows_of(run_all(without_traces(sampled_study_runs(long_study)), jobs)); },
+      py::arg("long_study"), py::arg("jobs"), "The summary rows of the sampled-data study");
+  m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
+  m.def("parameter_sets", [] {
+    const auto table = backstep::ehss::PhysicalParameters::thesis_table_4_2();
+    const backstep::ehss::Scaling scaling;
+    py::dict sets;
+    sets["table_4_2"] = parameters_dict(table);
+    sets["nominal"] = parameters_dict(table.nominal());
+    py::dict per_unit;
+    per_unit["length_m"] = scaling.length_m;
+    per_unit["spool_m"] = scaling.spool_m;
+    per_unit["rate_rad_s"] = scaling.rate_rad_s;
+    sets["scaling"] = per_unit;
+    return sets;
+  });
+}
