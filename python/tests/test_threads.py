@@ -1,0 +1,55 @@
+"""The GIL is released while a simulation runs: Python threads run beside it."""
+
+import threading
+import time
+
+from backstep import ehss
+
+# Long enough to measure (about 0.5 s of CPU each on the 2-core CI machine), short for CI.
+RUN = {"case": "step", "duration": 1.0}
+
+
+def test_python_code_runs_while_a_simulation_runs_in_another_thread():
+    # With the GIL held for the run, this loop would stop for the whole run: its longest pause
+    # would be the run's length.
+    result = {}
+    worker = threading.Thread(target=lambda: result.setdefault("run", ehss.simulate(**RUN)))
+    worker.start()
+    started = last = time.perf_counter()
+    longest_pause = 0.0
+    while worker.is_alive():
+        now = time.perf_counter()
+        longest_pause = max(longest_pause, now - last)
+        last = now
+    elapsed = time.perf_counter() - started
+    worker.join()
+    assert result["run"].metrics["rows"] == 1001
+    assert elapsed > 0.2
+    assert longest_pause < elapsed / 3, f"the loop paused {longest_pause:.3f} s of {elapsed:.3f} s"
+
+
+def test_two_threads_simulating_at_once_are_faster_than_one_after_the_other():
+    def serial():
+        ehss.simulate(**RUN)
+        ehss.simulate(**RUN)
+
+    def parallel():
+        threads = [threading.Thread(target=ehss.simulate, kwargs=RUN) for _ in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+
+    def timed(function):
+        started = time.perf_counter()
+        function()
+        return time.perf_counter() - started
+
+    # The machine is shared: up to three tries, each comparing runs made back to back.
+    ratios = []
+    for _ in range(3):
+        ratio = timed(parallel) / timed(serial)
+        ratios.append(ratio)
+        if ratio < 0.85:
+            break
+    assert min(ratios) < 0.85, f"two threads / serial wall time: {ratios}"
