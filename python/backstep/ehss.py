@@ -110,10 +110,8 @@ def _noise(value) -> bool:
 
 
 def _table(rows: List[Dict[str, Any]], as_frame: bool):
-    """Rows as a dict of columns (lists), or a pandas DataFrame."""
-    if as_frame:
-        pandas = _pandas()
-        return pandas.DataFrame.from_records(rows, columns=list(rows[0]) if rows else None)
+    """Rows as a dict of columns (lists; None where a row lacks the column), or a pandas
+    DataFrame."""
     columns: Dict[str, list] = {}
     for row in rows:
         for key in row:
@@ -121,7 +119,7 @@ def _table(rows: List[Dict[str, Any]], as_frame: bool):
     for row in rows:
         for key, column in columns.items():
             column.append(row.get(key))
-    return columns
+    return _pandas().DataFrame(columns) if as_frame else columns
 
 
 def _pandas():
@@ -286,6 +284,8 @@ def robustness(
     draws = _integer("draws", draws, 1, _MAX_DRAWS)
     jobs = _jobs(jobs)
     seed, spread, sampled = _draw_settings(seed, spread, sampled)
+    if as_frame:
+        _pandas()
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -310,6 +310,8 @@ def study(
     Returns a dict of columns (lists), or a pandas DataFrame with ``as_frame``."""
     jobs = _jobs(jobs)
     draws = _integer("draws", draws, 0, _MAX_DRAWS)
+    if as_frame:
+        _pandas()
     rows = list(_core.design_study(jobs))
     if draws:
         robust = robustness(draws, seed=seed, jobs=jobs)
