@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numbers
 import operator
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Union
 
@@ -218,10 +219,7 @@ def simulate(
     options.design = _choice("design", design, ("thesis", "robust"))
     if as_frame:
         _pandas()  # before the run, not after it
-    try:
-        out = _core.simulate(options)
-    except _core.OptionError as error:
-        raise _option_error(error) from None
+    out = _run_interruptibly(options)
 
     columns = list(out["trace"])
     trace = out["trace"]
@@ -235,6 +233,39 @@ def simulate(
     if not out["completed"]:
         raise SimulationError(out["last_output_time_s"], out["failure"], result)
     return result
+
+
+def _run_interruptibly(options):
+    """_core.simulate; in the main thread on a helper thread, so that a KeyboardInterrupt
+    (Ctrl-C, a notebook's interrupt) stops the run at its next row and is raised at once."""
+    def run(stop=None):
+        try:
+            return _core.simulate(options, stop)
+        except _core.OptionError as error:
+            raise _option_error(error) from None
+
+    if threading.current_thread() is not threading.main_thread():
+        return run()
+    stop = _core.StopToken()
+    outcome = {}
+
+    def target():
+        try:
+            outcome["value"] = run(stop)
+        except BaseException as error:  # handed to the caller's thread
+            outcome["error"] = error
+
+    worker = threading.Thread(target=target, name="backstep-simulate", daemon=True)
+    worker.start()
+    try:
+        worker.join()
+    except KeyboardInterrupt:
+        stop.request()
+        worker.join()
+        raise
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
 
 
 # ---- parameter sets --------------------------------------------------------------------------

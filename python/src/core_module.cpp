@@ -3,6 +3,7 @@
 // values are checked here by the library (ehss_scenario_from_options). Every simulation runs
 // with the GIL released and touches no Python object until it has returned.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -27,16 +28,30 @@ using namespace backstep::sim;
 
 namespace {
 
+// Asks a running simulation to stop at its next row (set from Python on KeyboardInterrupt,
+// while the run holds no GIL).
+class StopToken {
+ public:
+  void request() noexcept { requested_.store(true, std::memory_order_relaxed); }
+  bool requested() const noexcept { return requested_.load(std::memory_order_relaxed); }
+
+ private:
+  std::atomic<bool> requested_{false};
+};
+
+constexpr const char* kInterrupted = "interrupted (KeyboardInterrupt)";
+
 // The trace by columns in C++ memory; each column becomes a NumPy array without a copy.
 class ColumnTrace final : public TraceSink {
  public:
-  explicit ColumnTrace(std::size_t expected_rows) : expected_rows_(expected_rows) {}
+  ColumnTrace(std::size_t expected_rows, const StopToken* stop) : expected_rows_(expected_rows), stop_(stop) {}
   void header(const std::vector<std::string>& columns) override {
     names_ = columns;
     columns_.assign(columns.size(), {});
     for (auto& column : columns_) column.reserve(expected_rows_);
   }
   void row(const std::vector<double>& values) override {
+    if (stop_ != nullptr && stop_->requested()) throw std::runtime_error(kInterrupted);
     if (values.size() != columns_.size()) throw std::logic_error("ColumnTrace: row width differs from header");
     for (std::size_t i = 0; i < values.size(); ++i) columns_[i].push_back(values[i]);
   }
@@ -45,6 +60,7 @@ class ColumnTrace final : public TraceSink {
 
  private:
   std::size_t expected_rows_;
+  const StopToken* stop_;
   std::vector<std::string> names_;
   std::vector<std::vector<double>> columns_;
 };
@@ -113,10 +129,10 @@ py::dict modes_dict(const std::vector<EhssModeSample>& modes) {
 }
 
 // One run: its trace, outcome, metrics and CVODE statistics.
-py::dict run_simulation(const EhssRunOptions& options) {
+py::dict run_simulation(const EhssRunOptions& options, const StopToken* stop) {
   const EhssScenario scenario = ehss_scenario_from_options(options);  // throws EhssOptionError
   const auto rows = static_cast<std::size_t>(scenario.simulation.interval_count() + 1.0);
-  ColumnTrace trace(rows);
+  ColumnTrace trace(rows, stop);
   EhssRunResult result;
   {
     py::gil_scoped_release release;
@@ -258,7 +274,11 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("modes", &EhssRunOptions::modes)
       .def_readwrite("design", &EhssRunOptions::design);
 
-  m.def("simulate", &run_simulation, py::arg("options"),
+  py::class_<StopToken>(m, "StopToken", "Stops a running simulate() at its next row")
+      .def(py::init<>())
+      .def("request", &StopToken::request)
+      .def_property_readonly("requested", &StopToken::requested);
+  m.def("simulate", &run_simulation, py::arg("options"), py::arg("stop") = nullptr,
         "Run one EHSS scenario (GIL released); returns trace columns, outcome, metrics, CVODE statistics");
   m.def("robustness_draw", &robustness_draw, py::arg("draw"), py::arg("seed"), py::arg("spread"),
         py::arg("sampled"), "The summary rows of one robustness draw's runs (run one after the other)");

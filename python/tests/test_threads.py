@@ -1,7 +1,11 @@
 """The GIL is released while a simulation runs: Python threads run beside it."""
 
+import os
+import signal
 import threading
 import time
+
+import pytest
 
 from backstep import ehss
 
@@ -53,3 +57,16 @@ def test_two_threads_simulating_at_once_are_faster_than_one_after_the_other():
         if ratio < 0.85:
             break
     assert min(ratios) < 0.85, f"two threads / serial wall time: {ratios}"
+
+
+def test_ctrl_c_stops_a_running_simulation_at_once():
+    # About a minute of simulation; SIGINT (what Ctrl-C and a notebook's interrupt send) after 0.3 s.
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    started = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
+    timer.join()
+    assert time.perf_counter() - started < 10
+    # The package still works afterwards.
+    assert ehss.simulate(duration=0.01).metrics["rows"] == 11
