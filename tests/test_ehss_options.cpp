@@ -1,0 +1,141 @@
+// ehss_scenario_from_options: ehss_sim's defaults and rules as a library function (the Python
+// package's simulate() uses it; python/tests compares both front ends).
+#include <cfloat>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "backstep/scenarios/ehss_options.hpp"
+
+namespace {
+
+using backstep::sim::EhssOptionError;
+using backstep::sim::EhssRunOptions;
+using backstep::sim::ehss_scenario_from_options;
+
+TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
+  const auto s = ehss_scenario_from_options(EhssRunOptions{});
+  const auto defaults = backstep::sim::EhssScenario::defaults(backstep::sim::EhssCase::step);
+  EXPECT_EQ(s.reference_case, backstep::sim::EhssCase::step);
+  EXPECT_EQ(s.c, defaults.c);
+  EXPECT_EQ(s.gamma, 1.0);
+  EXPECT_EQ(s.simulation.duration_s, 2.0);
+  EXPECT_EQ(s.simulation.output_step_s, 1e-3);
+  EXPECT_EQ(s.simulation.cvode.relative_tolerance, 1e-8);
+  EXPECT_EQ(s.simulation.cvode.absolute_tolerance, 1e-10);
+  EXPECT_EQ(s.simulation.cvode.max_steps_per_output, 500000);
+  EXPECT_EQ(s.simulation.cvode.use_exact_jacobian, defaults.simulation.cvode.use_exact_jacobian);
+  EXPECT_FALSE(s.sampling.sampled());
+  EXPECT_EQ(s.spool_command_limit_m, 0.0);
+  EXPECT_EQ(s.modes_interval_s, 0.0);
+  EXPECT_EQ(s.design, backstep::sim::EhssDesign::thesis);
+  EXPECT_EQ(s.plant, backstep::sim::EhssPlantKind::real);
+  EXPECT_EQ(s.controller_path, backstep::sim::ControllerPath::closed_form);
+}
+
+TEST(EhssOptions, EveryOptionReachesTheScenario) {
+  EhssRunOptions o;
+  o.reference_case = "sine";
+  o.gains = {1, 2, 3, 4, 5};
+  o.gamma = 0.5;
+  o.plant = "matched";
+  o.controller = "dual";
+  o.relative_tolerance = 1e-6;
+  o.absolute_tolerance = 1e-9;
+  o.output_step_s = 2e-3;
+  o.max_steps = 1000;
+  o.sample_rate_hz = 5000;
+  o.noise = true;
+  o.noise_scale = 0.5;
+  o.seed = 42;
+  o.delay_samples = 1;
+  o.spool_limit_m = 4e-3;
+  o.design = "robust";
+  const auto s = ehss_scenario_from_options(o);
+  EXPECT_EQ(s.reference_case, backstep::sim::EhssCase::sine);
+  EXPECT_EQ(s.simulation.duration_s, 10.0);  // the sine's default
+  EXPECT_EQ(s.c, (std::array<double, 5>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(s.gamma, 0.5);
+  EXPECT_EQ(s.plant, backstep::sim::EhssPlantKind::matched);
+  EXPECT_EQ(s.controller_path, backstep::sim::ControllerPath::dual_numbers);
+  EXPECT_EQ(s.simulation.cvode.relative_tolerance, 1e-6);
+  EXPECT_EQ(s.simulation.cvode.absolute_tolerance, 1e-9);
+  EXPECT_EQ(s.simulation.output_step_s, 2e-3);
+  EXPECT_EQ(s.simulation.cvode.max_steps_per_output, 1000);
+  EXPECT_EQ(s.sampling.sample_rate_hz, 5000.0);
+  EXPECT_TRUE(s.sampling.noise);
+  EXPECT_EQ(s.sampling.noise_scale, 0.5);
+  EXPECT_EQ(s.sampling.seed, 42u);
+  EXPECT_EQ(s.sampling.delay_samples, 1);
+  EXPECT_EQ(s.spool_command_limit_m, 4e-3);
+  EXPECT_EQ(s.design, backstep::sim::EhssDesign::robust);
+
+  EhssRunOptions modes;
+  modes.modes = true;
+  modes.duration_s = 0.5;
+  const auto m = ehss_scenario_from_options(modes);
+  EXPECT_EQ(m.modes_interval_s, backstep::sim::kModesInterval_s);
+  EXPECT_EQ(m.simulation.duration_s, 0.5);
+}
+
+struct Refusal {
+  const char* what;
+  void (*change)(EhssRunOptions&);
+  const char* option;
+  const char* message_part;
+};
+void PrintTo(const Refusal& refusal, std::ostream* os) { *os << refusal.what; }
+
+class EhssOptionsRefusal : public ::testing::TestWithParam<Refusal> {};
+
+TEST_P(EhssOptionsRefusal, ThrowsNamingTheOption) {
+  EhssRunOptions o;
+  o.duration_s = 0.01;
+  GetParam().change(o);
+  try {
+    (void)ehss_scenario_from_options(o);
+    FAIL() << "accepted";
+  } catch (const EhssOptionError& e) {
+    EXPECT_EQ(e.option(), GetParam().option);
+    const std::string message = e.what();
+    EXPECT_EQ(message.rfind(std::string(GetParam().option) + ": ", 0), 0u) << message;
+    EXPECT_NE(message.find(GetParam().message_part), std::string::npos) << message;
+  }
+}
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+INSTANTIATE_TEST_SUITE_P(
+    BadOptions, EhssOptionsRefusal,
+    ::testing::Values(
+        Refusal{"case", [](EhssRunOptions& o) { o.reference_case = "ramp"; }, "case", "must be one of step, sine"},
+        Refusal{"duration0", [](EhssRunOptions& o) { o.duration_s = 0.0; }, "duration", "must be positive"},
+        Refusal{"durationInf", [](EhssRunOptions& o) { o.duration_s = kInf; }, "duration", "finite"},
+        Refusal{"fourGains", [](EhssRunOptions& o) { o.gains = {1, 2, 3, 4}; }, "gains", "exactly 5"},
+        Refusal{"zeroGain", [](EhssRunOptions& o) { o.gains = {1, 2, 0, 4, 5}; }, "gains", "positive"},
+        Refusal{"nanGain", [](EhssRunOptions& o) { o.gains = {1, 2, kNan, 4, 5}; }, "gains", "finite"},
+        Refusal{"gammaNegative", [](EhssRunOptions& o) { o.gamma = -1; }, "gamma", "must be 0 or from"},
+        Refusal{"gammaHuge", [](EhssRunOptions& o) { o.gamma = 1e300; }, "gamma", "must be 0 or from"},
+        Refusal{"gammaTiny", [](EhssRunOptions& o) { o.gamma = 1e-300; }, "gamma", "must be 0 or from"},
+        Refusal{"plant", [](EhssRunOptions& o) { o.plant = "toy"; }, "plant", "real, matched"},
+        Refusal{"controller", [](EhssRunOptions& o) { o.controller = "x"; }, "controller", "closed-form, dual"},
+        Refusal{"rtol0", [](EhssRunOptions& o) { o.relative_tolerance = 0; }, "rtol", "must be positive, got 0"},
+        Refusal{"atolSubnormal", [](EhssRunOptions& o) { o.absolute_tolerance = 1e-320; }, "atol", "out of range"},
+        Refusal{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; }, "output-step", "duration"},
+        Refusal{"maxSteps0", [](EhssRunOptions& o) { o.max_steps = 0; }, "max-steps", "positive integer"},
+        Refusal{"maxRows0", [](EhssRunOptions& o) { o.max_rows = 0; }, "max-rows", "from 1 to"},
+        Refusal{"tooManyRows", [](EhssRunOptions& o) { o.output_step_s = 1e-12; }, "max-rows", "rows"},
+        Refusal{"sampleRateNegative", [](EhssRunOptions& o) { o.sample_rate_hz = -5; }, "sample-rate", ">= 0"},
+        Refusal{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; }, "sample-rate", "period"},
+        Refusal{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; }, "noise", "sample rate"},
+        Refusal{"noiseScale", [](EhssRunOptions& o) { o.noise_scale = -1; }, "noise-scale", ">= 0"},
+        Refusal{"delayNegative", [](EhssRunOptions& o) { o.delay_samples = -1; }, "delay-samples", "from 0 to"},
+        Refusal{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; }, "delay-samples", "sample rate"},
+        Refusal{"spoolLimit0", [](EhssRunOptions& o) { o.spool_limit_m = 0.0; }, "spool-limit", "positive"},
+        Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; }, "modes", "continuous"},
+        Refusal{"design", [](EhssRunOptions& o) { o.design = "bold"; }, "design", "thesis, robust"}));
+
+}  // namespace
