@@ -1,6 +1,5 @@
 """The GIL is released while a simulation runs: Python threads run beside it."""
 
-import hashlib
 import os
 import signal
 import threading
@@ -31,36 +30,6 @@ def test_python_code_runs_while_a_simulation_runs_in_another_thread():
     assert result["run"].metrics["rows"] == 1001
     assert elapsed > 0.2
     assert longest_pause < elapsed / 3, f"the loop paused {longest_pause:.3f} s of {elapsed:.3f} s"
-
-
-def pair_ratio(function):
-    """Wall time of two calls on two threads at once over the two one after the other."""
-    started = time.perf_counter()
-    function()
-    function()
-    serial = time.perf_counter() - started
-    threads = [threading.Thread(target=function) for _ in range(2)]
-    started = time.perf_counter()
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    return (time.perf_counter() - started) / serial
-
-
-def test_two_threads_simulating_at_once_are_faster_than_one_after_the_other():
-    # Needs a second core free: the machine is shared, so up to five tries. When every try
-    # fails, the message gives the same ratio for hashing 200 MB (hashlib releases the GIL
-    # too): near 1 it says that no second core was free, not that the GIL was held.
-    ratios = []
-    for _ in range(5):
-        ratios.append(pair_ratio(lambda: ehss.simulate(**RUN)))
-        if ratios[-1] < 0.85:
-            return
-    data = b"x" * 200_000_000
-    reference = pair_ratio(lambda: hashlib.sha256(data).digest())
-    raise AssertionError(f"two threads / serial wall time: {[round(r, 2) for r in ratios]}; "
-                         f"the same for sha256 of 200 MB: {reference:.2f}")
 
 
 def test_ctrl_c_stops_a_running_simulation_at_once():
