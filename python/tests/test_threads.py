@@ -1,0 +1,45 @@
+"""The GIL is released while a simulation runs: Python threads run beside it."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from backstep import ehss
+
+# Long enough to measure (about 0.5 s of CPU each on the 2-core CI machine), short for CI.
+RUN = {"case": "step", "duration": 1.0}
+
+
+def test_python_code_runs_while_a_simulation_runs_in_another_thread():
+    # With the GIL held for the run, this loop would stop for the whole run: its longest pause
+    # would be the run's length.
+    result = {}
+    worker = threading.Thread(target=lambda: result.setdefault("run", ehss.simulate(**RUN)))
+    worker.start()
+    started = last = time.perf_counter()
+    longest_pause = 0.0
+    while worker.is_alive():
+        now = time.perf_counter()
+        longest_pause = max(longest_pause, now - last)
+        last = now
+    elapsed = time.perf_counter() - started
+    worker.join()
+    assert result["run"].metrics["rows"] == 1001
+    assert elapsed > 0.2
+    assert longest_pause < elapsed / 3, f"the loop paused {longest_pause:.3f} s of {elapsed:.3f} s"
+
+
+def test_ctrl_c_stops_a_running_simulation_at_once():
+    # About a minute of simulation; SIGINT (what Ctrl-C and a notebook's interrupt send) after 0.3 s.
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    started = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
+    timer.join()
+    assert time.perf_counter() - started < 10
+    # The package still works afterwards.
+    assert ehss.simulate(duration=0.01).metrics["rows"] == 11
