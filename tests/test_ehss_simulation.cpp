@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -261,6 +262,54 @@ TEST(EhssSampledData, SameSeedSameTraceOtherSeedOtherTrace) {
   };
   EXPECT_EQ(trace_of(3), trace_of(3));
   EXPECT_NE(trace_of(3), trace_of(4));
+}
+
+// One sensor noisy, the others exact: the noisy channel carries the same noise, sample for
+// sample, as in the run with every channel noisy (one generator, drawn for every channel).
+TEST(EhssSampledData, NoiseOnOneSensorLeavesTheOthersExact) {
+  const std::array<const char*, 5> names{"x_L", "v_L", "P_L", "x_v", "v_v"};
+  auto noise_of = [&](const std::array<double, 5>& channels) {
+    EhssScenario s = sampled_step(5e3, 0.0, 0.002);
+    s.sampling.noise = true;
+    s.sampling.seed = 5;
+    s.sampling.noise_channel_scale = channels;
+    s.simulation.output_step_s = 1.0 / 5e3;
+    MemoryTrace trace;
+    EXPECT_TRUE(run_ehss_simulation(s, trace).outcome.completed);
+    // The first sample's measurement noise (before the loops can differ) per channel.
+    const auto& row = trace.rows().front();
+    std::array<double, 5> noise{};
+    for (int i = 0; i < 5; ++i)
+      noise[i] = row[trace.column(std::string(names[i]) + "_meas")] - row[trace.column(names[i])];
+    return noise;
+  };
+  const std::array<double, 5> all = noise_of({1, 1, 1, 1, 1});
+  const std::array<double, 5> pressure_only = noise_of({0, 0, 1, 0, 0});
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_NE(all[i], 0.0) << names[i];
+    if (i == 2)
+      EXPECT_EQ(pressure_only[i], all[i]);
+    else
+      EXPECT_EQ(pressure_only[i], 0.0) << names[i];
+  }
+  const std::array<double, 5> halved = noise_of({0.5, 0.5, 0.5, 0.5, 0.5});
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(halved[i], 0.5 * all[i], 1e-12 * std::abs(all[i])) << names[i];
+}
+
+TEST(EhssSampledData, RejectsNegativeOrNonFiniteNoiseChannelScales) {
+  for (double bad : {-1.0, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()}) {
+    EhssScenario s = sampled_step(5e3, 0.0, 0.01);
+    s.sampling.noise = true;
+    s.sampling.noise_channel_scale[3] = bad;
+    MemoryTrace trace;
+    try {
+      run_ehss_simulation(s, trace);
+      ADD_FAILURE() << "accepted noise channel scale " << bad;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("noise channel"), std::string::npos) << error.what();
+    }
+    EXPECT_TRUE(trace.columns().empty());
+  }
 }
 
 TEST(EhssSampledData, RejectsInconsistentSamplingSettings) {

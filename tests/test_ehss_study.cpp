@@ -102,8 +102,11 @@ TEST(EhssStudy, SampledStudyCoversEveryRateNoiseControllerAndCase) {
 TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
   const std::vector<StudyRun> runs = robustness_runs(4, 7, 0.2, 2);
   // Per draw and case: the thesis design adaptive and gamma = 0 and PID, continuous; and, for the
-  // first two draws, the robust design and PID at 5 kHz with noise.
-  EXPECT_EQ(runs.size(), 4u * 2u * 3u + 2u * 2u * 2u);
+  // first two draws, the robust design continuous, and the robust design and PID at 5 kHz with
+  // noise.
+  EXPECT_EQ(runs.size(), 4u * 2u * 3u + 2u * 2u * 3u);
+  for (const StudyRun& run : runs)
+    if (run.design == "robust") EXPECT_LT(run.draw, 2) << run.name;
   for (const StudyRun& sampled : runs) {
     if (!sampled.scenario.sampling.sampled()) continue;
     EXPECT_LT(sampled.draw, 2);

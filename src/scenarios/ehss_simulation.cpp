@@ -74,6 +74,9 @@ void validate(const EhssScenario& s) {
     throw std::invalid_argument("the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the tuning-function controller");
   if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
     throw std::invalid_argument("noise scale must be >= 0 and finite");
+  for (double channel : sampling.noise_channel_scale)
+    if (!(channel >= 0.0) || !std::isfinite(channel))
+      throw std::invalid_argument("noise channel scales must be >= 0 and finite");
   if (sampling.sampled() && 1.0 / sampling.sample_rate_hz > s.simulation.duration_s)
     throw std::invalid_argument("the sample period must not exceed the duration");
   s.simulation.validate();
@@ -112,6 +115,7 @@ sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const Controlle
   sim::MeasurementModel<5>::Options options;
   if (s.sampling.noise)
     options.noise_sd = model.to_model(s.sampling.noise_scale * default_sensor_noise(model.nominal())).cwiseAbs();
+  for (int i = 0; i < 5; ++i) options.noise_sd(i) *= s.sampling.noise_channel_scale[i];
   options.seed = s.sampling.seed;
   return sim::MeasurementModel<5>(options);
 }

@@ -169,6 +169,15 @@ std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spre
         run.draw = draw;
         runs.push_back(run);
       }
+      if (draw < sampled_draws) {
+        // The robust design in continuous time on the same plants: tells a failure of the
+        // design on the plant from one of sampling or noise.
+        StudyRun run = make_design_run(c, "robustness", "adaptive", EhssDesign::robust, std::string("_continuous") + suffix);
+        run.scenario.plant_parameters = plant;
+        run.keep_trace = false;
+        run.draw = draw;
+        runs.push_back(run);
+      }
       // As a drive runs them: sampled at 5 kHz with the default sensor noise.
       for (const char* controller : {"adaptive", "pid"}) {
         if (draw >= sampled_draws) break;
@@ -216,6 +225,15 @@ std::vector<StudyRun> sampled_study_runs(bool long_study) {
 }
 
 std::vector<double> noise_scales() { return {0.0, 0.1, 0.3, 1.0, 3.0}; }
+constexpr const char* kSensorNames[5] = {"x_L", "v_L", "P_L", "x_v", "v_v"};
+
+// The sensor a one-channel noise run keeps noisy, or -1 for a run with every channel's.
+int single_noisy_sensor(const EhssSampling& s) {
+  int noisy = -1, count = 0;
+  for (int i = 0; i < 5; ++i)
+    if (s.noise_channel_scale[i] != 0.0) { noisy = i; ++count; }
+  return count == 1 ? noisy : -1;
+}
 
 std::vector<StudyRun> noise_scale_runs() {
   std::vector<StudyRun> runs;
@@ -226,6 +244,19 @@ std::vector<StudyRun> noise_scale_runs() {
         run.scenario.sampling.sample_rate_hz = 5e3;
         run.scenario.sampling.noise = scale > 0.0;
         run.scenario.sampling.noise_scale = scale > 0.0 ? scale : 1.0;
+        run.scenario.sampling.seed = 1;
+        run.keep_trace = false;
+        runs.push_back(run);
+      }
+      // The default σ on one sensor at a time (same seed, so each channel's noise is the
+      // sample for sample the same as in the σ × 1 run).
+      for (int channel = 0; channel < 5; ++channel) {
+        StudyRun run = make_design_run(c, "noise", controller, EhssDesign::robust,
+                                       std::string("_5kHz_") + kSensorNames[channel] + "_only");
+        run.scenario.sampling.sample_rate_hz = 5e3;
+        run.scenario.sampling.noise = true;
+        run.scenario.sampling.noise_channel_scale.fill(0.0);
+        run.scenario.sampling.noise_channel_scale[channel] = 1.0;
         run.scenario.sampling.seed = 1;
         run.keep_trace = false;
         runs.push_back(run);
@@ -397,10 +428,10 @@ void write_sampled_markdown(const std::vector<StudyRunResult>& results, const st
 
 void write_noise_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
   std::map<std::pair<std::string, std::string>, std::map<double, std::string>> table;
+  std::map<std::pair<std::string, std::string>, std::map<int, std::string>> by_sensor;
   for (const StudyRunResult& r : results) {
     if (r.run.group != "noise") continue;
     const EhssSampling& s = r.run.scenario.sampling;
-    const double scale = s.noise ? s.noise_scale : 0.0;
     char text[96];
     if (!r.ok()) {
       std::snprintf(text, sizeof text, "diverged at %g s", r.result.outcome.last_output_time);
@@ -409,7 +440,11 @@ void write_noise_markdown(const std::vector<StudyRunResult>& results, const std:
     } else {
       std::snprintf(text, sizeof text, "%.3g / %.3g", r.result.max_abs_error_m, r.result.rms_error_after_2s_m);
     }
-    table[{case_name(r.run.scenario.reference_case), r.run.controller}][scale] = text;
+    const std::pair<std::string, std::string> key{case_name(r.run.scenario.reference_case), r.run.controller};
+    if (const int sensor = single_noisy_sensor(s); sensor >= 0 && s.noise)
+      by_sensor[key][sensor] = text;
+    else
+      table[key][s.noise ? s.noise_scale : 0.0] = text;
   }
   std::ostringstream out;
   out << "5 kHz, robust design; step: max |e| (m); sine: max |e| / RMS e over [2, 10] s (m)\n\n"
@@ -425,6 +460,19 @@ void write_noise_markdown(const std::vector<StudyRunResult>& results, const std:
       out << ' ' << (it == cells.end() ? "" : it->second) << " |";
     }
     out << '\n';
+  }
+  if (!by_sensor.empty()) {
+    out << "\nThe default σ on one sensor at a time (the others exact, same seed)\n\n| case | controller |";
+    for (const char* name : kSensorNames) out << ' ' << name << " only |";
+    out << "\n|---|---|---|---|---|---|---|\n";
+    for (const auto& [key, cells] : by_sensor) {
+      out << "| " << key.first << " | " << key.second << " |";
+      for (int sensor = 0; sensor < 5; ++sensor) {
+        const auto it = cells.find(sensor);
+        out << ' ' << (it == cells.end() ? "" : it->second) << " |";
+      }
+      out << '\n';
+    }
   }
   write_file_atomically(path, out.str());
 }

@@ -45,6 +45,10 @@ struct EhssSampling {
   int delay_samples = 0;
   bool noise = false;           ///< the default sensor noise (default_sensor_noise) × noise_scale
   double noise_scale = 1.0;
+  /// Per measured state (x_L, v_L, P_L, x_v, v_v), a factor on that sensor's σ (0: that sensor
+  /// is exact). Which sensor's noise the tracking error comes from is the sensor specification;
+  /// the Kalman filter is designed for the full default σ × noise_scale whatever these are.
+  std::array<double, 5> noise_channel_scale{1.0, 1.0, 1.0, 1.0, 1.0};
   std::uint64_t seed = 0;       ///< of the noise
   bool sampled() const { return sample_rate_hz > 0.0; }
 };

@@ -43,8 +43,9 @@ struct StudyOptions {
 /// baselines (non-adaptive backstepping γ = 0 with the thesis' gains, PID).
 std::vector<StudyRun> design_study_runs();
 /// `draws` plants with every physical parameter uniform within ±spread of Table 4.2, step and
-/// sine: the thesis design (adaptive and γ = 0) and PID in continuous time, and the robust
-/// design and PID sampled at 5 kHz with the default noise (for the first `sampled_draws` plants);
+/// sine: the thesis design (adaptive and γ = 0) and PID in continuous time, and, for the first
+/// `sampled_draws` plants, the robust design in continuous time and the robust design and PID
+/// sampled at 5 kHz with the default noise;
 /// reproducible from `seed`.
 std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spread, int sampled_draws = 0);
 
@@ -56,7 +57,8 @@ std::vector<StudyRun> sampled_study_runs(bool long_study);
 /// The sample rates of sampled_study_runs(long_study), Hz (0 = continuous).
 std::vector<double> sampled_study_rates_hz(bool long_study);
 /// The robust design at 5 kHz with and without adaptation, the default noise's σ scaled by
-/// {0, 0.1, 0.3, 1, 3}: at which sensor quality each goal holds.
+/// {0, 0.1, 0.3, 1, 3}, and the default σ on one sensor at a time: at which sensor quality
+/// each goal holds, and which sensor's noise the error comes from.
 std::vector<StudyRun> noise_scale_runs();
 
 /// Runs everything on `jobs` threads (fewer if the system gives fewer); progress(done, total,
