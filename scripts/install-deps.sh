@@ -5,7 +5,8 @@
 #   scripts/install-deps.sh --bench    also Google Benchmark's peer, CasADi
 set -euo pipefail
 
-packages=(cmake ninja-build g++ libeigen3-dev libsundials-dev libgtest-dev libcli11-dev libbenchmark-dev)
+packages=(cmake ninja-build g++ pkg-config libeigen3-dev libsundials-dev libgtest-dev libcli11-dev libbenchmark-dev
+          libtomlplusplus-dev doxygen)
 missing=()
 for package in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")

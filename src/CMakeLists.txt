@@ -3,3 +3,13 @@ add_library(backstep_ehss_simulation STATIC scenarios/ehss_simulation.cpp scenar
 add_library(backstep::ehss_simulation ALIAS backstep_ehss_simulation)
 find_package(Threads REQUIRED)
 target_link_libraries(backstep_ehss_simulation PUBLIC backstep::sim Threads::Threads PRIVATE backstep_warnings)
+
+# Scenario files (TOML). Debian's libtomlplusplus-dev ships a CMake config and a pkg-config file.
+find_package(tomlplusplus 3 CONFIG QUIET)
+if(NOT tomlplusplus_FOUND)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(tomlplusplus REQUIRED IMPORTED_TARGET tomlplusplus>=3)
+  add_library(tomlplusplus::tomlplusplus ALIAS PkgConfig::tomlplusplus)
+endif()
+target_sources(backstep_ehss_simulation PRIVATE scenarios/ehss_scenario_file.cpp)
+target_link_libraries(backstep_ehss_simulation PRIVATE tomlplusplus::tomlplusplus)

@@ -30,6 +30,7 @@
 #include <CLI/CLI.hpp>
 
 #include "backstep/scenarios/ehss_closed_loop.hpp"
+#include "backstep/scenarios/ehss_scenario_file.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/scenarios/ehss_study.hpp"
 #include "backstep/scenarios/example_266.hpp"
@@ -53,7 +54,7 @@ constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;  // SimulationOptions
 constexpr int kMaxJobs = 256;
 constexpr int kMaxDraws = 10'000;
 // γ > 0 beyond these leaves Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside
-// what a double holds for the thesis' parameters (check_gamma_range checks Γ itself).
+// what a double holds for the thesis' parameters (find_ehss_scenario_problem checks Γ itself).
 constexpr double kMinGamma = 1e-100;
 constexpr double kMaxGamma = 1e100;
 
@@ -181,30 +182,26 @@ std::vector<double> parse_gains(const std::string& text) {
   return gains;
 }
 
-// γ > 0 must keep every entry of Γ = γ·diag(Θ_nom²) and γ_k = γ·ϱ_k,nom² a normal finite
-// number: beyond that the library refuses Γ (overflow) or adaptation silently vanishes.
-void check_gamma_range(const EhssScenario& scenario) {
-  if (scenario.gamma == 0.0) return;
-  const backstep::ehss::ControllerModel model(scenario.controller_nominal, backstep::ehss::Scaling{});
-  const auto nominal = model.nominal_parameters();
-  double lowest = 0.0, highest = DBL_MAX;
-  for (const auto& squares : {Eigen::VectorXd(nominal.extended_theta().cwiseAbs2()),
-                              Eigen::VectorXd(nominal.rho().cwiseAbs2())})
-    for (Eigen::Index i = 0; i < squares.size(); ++i) {
-      if (!(squares(i) > 0.0)) continue;
-      lowest = std::max(lowest, DBL_MIN / squares(i));
-      highest = std::min(highest, DBL_MAX / squares(i));
-    }
-  const auto gains = backstep::sim::normalized_gains(scenario.c, scenario.gamma, nominal);
-  bool normal = gains.Gamma.allFinite() && gains.gamma.allFinite();
-  for (Eigen::Index i = 0; normal && i < gains.gamma.size(); ++i) normal = gains.gamma(i) >= DBL_MIN;
-  for (Eigen::Index i = 0; normal && i < gains.Gamma.rows(); ++i) normal = gains.Gamma(i, i) >= DBL_MIN;
-  if (normal) return;
-  char text[200];
-  std::snprintf(text, sizeof text,
-                "must be 0 or from %.3g to %.3g (Γ = γ·Θ_nom² must stay a finite normal number), got %g",
-                lowest, highest, scenario.gamma);
-  throw CLI::ValidationError("--gamma", text);
+// The flag that sets a scenario field (find_ehss_scenario_problem's names), or nullptr.
+const char* flag_setting(const std::string& field) {
+  static const std::pair<const char*, const char*> flags[] = {
+      {"controller.c", "--gains"},
+      {"controller.gamma", "--gamma"},
+      {"controller.design", "--design"},
+      {"controller.spool_command_limit_m", "--spool-limit"},
+      {"sampling.sample_rate_hz", "--sample-rate"},
+      {"sampling.noise", "--noise"},
+      {"sampling.noise_scale", "--noise-scale"},
+      {"sampling.delay_samples", "--delay-samples"},
+      {"simulation.duration_s", "--duration"},
+      {"simulation.output_step_s", "--output-step"},
+      {"simulation.cvode.relative_tolerance", "--rtol"},
+      {"simulation.cvode.absolute_tolerance", "--atol"},
+      {"simulation.cvode.max_steps_per_output", "--max-steps"},
+      {"modes_interval_s", "--modes"}};
+  for (const auto& [name, flag] : flags)
+    if (field == name) return flag;
+  return nullptr;
 }
 
 // ---- Signals --------------------------------------------------------------------------------
@@ -283,6 +280,8 @@ struct Options {
   double spool_limit_m = 0.0;
   std::string modes_out;
   std::string design = "thesis";
+  std::string scenario_path;
+  bool print_scenario = false;
 };
 
 struct StudyCommand {
@@ -485,6 +484,15 @@ int run_command_line(int argc, char** argv) {
   app.add_option("--spool-limit", o.spool_limit_m, "Saturate the spool command at ±M metres (absent: none)")
       ->check(kPositive);
 
+  app.add_option("--scenario", o.scenario_path,
+                 "Read the scenario from this TOML file (docs/scenario-files.md): rig, nominal model, design, "
+                 "reference, simulation settings; the flags given here override it")
+      ->check(kText);
+  app.add_flag(
+      "--print-scenario", o.print_scenario,
+      "Write the scenario (the defaults, then --scenario, then the flags) as a commented TOML file to "
+      "stdout instead of running it");
+
   StudyCommand study;
   CLI::App* study_app = app.add_subcommand(
       "study", "Run the design-parameter study (c, γ), the baselines (PID, non-adaptive), the "
@@ -509,36 +517,64 @@ int run_command_line(int argc, char** argv) {
   try {
     app.parse(argc, argv);
     if (*study_app) return run_study(study);
-    const std::vector<double> gains = parse_gains(o.gains);
-    scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
-    if (o.duration_s > 0.0) scenario.simulation.duration_s = o.duration_s;
-    if (o.output_step_s > scenario.simulation.duration_s)
-      throw CLI::ValidationError("--output-step", "must not exceed the duration (" +
-                                 std::to_string(scenario.simulation.duration_s) + " s)");
-    for (int i = 0; i < 5; ++i) scenario.c[i] = gains[i];
-    scenario.gamma = o.gamma;
-    check_gamma_range(scenario);
-    scenario.simulation.output_step_s = o.output_step_s;
+    if (o.print_scenario && (!o.out.empty() || !o.modes_out.empty()))
+      throw CLI::ValidationError("--print-scenario", "writes to stdout and runs nothing: drop --out and --modes");
+    const auto given = [&app](const char* flag) { return app.count(flag) > 0; };
+    const std::optional<EhssCase> flag_case =
+        given("--case") ? std::optional<EhssCase>(o.reference_case == "step" ? EhssCase::step : EhssCase::sine)
+                        : std::nullopt;
+    // The file sets the defaults, then every flag given explicitly wins.
+    std::optional<backstep::sim::EhssScenarioFile> file;
+    if (!o.scenario_path.empty()) {
+      try {
+        file = backstep::sim::read_ehss_scenario_file(o.scenario_path, flag_case);
+      } catch (const backstep::sim::EhssScenarioFileError& e) {
+        throw CLI::ValidationError("--scenario", e.what());
+      }
+      scenario = file->scenario;
+    } else {
+      scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
+    }
+    if (given("--duration")) scenario.simulation.duration_s = o.duration_s;
+    if (given("--output-step")) scenario.simulation.output_step_s = o.output_step_s;
+    if (given("--gains")) {
+      const std::vector<double> gains = parse_gains(o.gains);
+      std::copy(gains.begin(), gains.end(), scenario.c.begin());
+    }
+    if (given("--gamma")) scenario.gamma = o.gamma;
+    if (given("--plant")) scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
+    if (given("--controller"))
+      scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
+    if (given("--design"))
+      scenario.design = o.design == "robust" ? backstep::sim::EhssDesign::robust : backstep::sim::EhssDesign::thesis;
+    if (given("--rtol")) scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
+    if (given("--atol")) scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
+    if (given("--max-steps")) scenario.simulation.cvode.max_steps_per_output = o.max_steps;
+    if (given("--sample-rate")) scenario.sampling.sample_rate_hz = o.sample_rate_hz;
+    if (given("--noise")) scenario.sampling.noise = o.noise == "on";
+    if (given("--noise-scale")) scenario.sampling.noise_scale = o.noise_scale;
+    if (given("--seed")) scenario.sampling.seed = o.seed;
+    if (given("--delay-samples")) scenario.sampling.delay_samples = o.delay_samples;
+    if (given("--spool-limit")) scenario.spool_command_limit_m = o.spool_limit_m;
+    if (!o.modes_out.empty()) scenario.modes_interval_s = 0.01;
     // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
     const double rows = scenario.simulation.interval_count() + 1.0;
     if (!(rows <= static_cast<double>(o.max_rows))) {
       char text[300];
       std::snprintf(text, sizeof text,
-                    "--duration %g s at --output-step %g s would write %.4g rows, more than the limit of %lld "
+                    "a duration of %g s at an output step of %g s would write %.4g rows, more than the limit of %lld "
                     "(about %.2g GB); lengthen --output-step, shorten --duration or raise --max-rows",
-                    scenario.simulation.duration_s, o.output_step_s, rows, o.max_rows,
+                    scenario.simulation.duration_s, scenario.simulation.output_step_s, rows, o.max_rows,
                     static_cast<double>(o.max_rows) * 430e-9);
       throw CLI::ValidationError("--max-rows", text);
     }
-    const bool sampled = o.sample_rate_hz > 0.0;
-    if (!sampled && o.noise == "on")
-      throw CLI::ValidationError("--noise", "needs --sample-rate (the continuous controller reads the exact state)");
-    if (!sampled && o.delay_samples > 0)
-      throw CLI::ValidationError("--delay-samples", "needs --sample-rate");
-    if (!o.modes_out.empty() && sampled)
-      throw CLI::ValidationError("--modes", "linearizes the continuous loop: drop --sample-rate");
-    if (sampled && 1.0 / o.sample_rate_hz > scenario.simulation.duration_s)
-      throw CLI::ValidationError("--sample-rate", "the sample period must not exceed the duration");
+    // The library's own refusal, named by the flag that set the field, else by the file.
+    if (const auto problem = backstep::sim::find_ehss_scenario_problem(scenario)) {
+      const char* flag = flag_setting(problem->field);
+      if (flag != nullptr && given(flag)) throw CLI::ValidationError(flag, problem->message);
+      if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
+      throw CLI::ValidationError(problem->field, problem->message);
+    }
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForVersion& e) {
@@ -550,20 +586,17 @@ int run_command_line(int argc, char** argv) {
     std::cerr << "ehss_sim: error: " << message << "\n";
     return kExitBadInput;
   }
-  scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
-  scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
-  scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
-  scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
-  scenario.simulation.cvode.max_steps_per_output = o.max_steps;
-  scenario.sampling.sample_rate_hz = o.sample_rate_hz;
-  scenario.sampling.noise = o.noise == "on";
-  scenario.sampling.noise_scale = o.noise_scale;
-  scenario.sampling.seed = o.seed;
-  scenario.sampling.delay_samples = o.delay_samples;
-  scenario.spool_command_limit_m = o.spool_limit_m;
-  scenario.design = o.design == "robust" ? backstep::sim::EhssDesign::robust : backstep::sim::EhssDesign::thesis;
-  if (!o.modes_out.empty()) scenario.modes_interval_s = 0.01;
-  if (o.out.empty()) o.out = "ehss_" + o.reference_case + ".csv";
+  if (o.print_scenario) {
+    backstep::sim::write_ehss_scenario(std::cout, scenario);
+    std::cout.flush();
+    if (!std::cout) {
+      std::cerr << "ehss_sim: error: --print-scenario: writing to stdout failed\n";
+      return kExitSimulationFailed;
+    }
+    return 0;
+  }
+  const std::string case_name = scenario.reference_case == EhssCase::step ? "step" : "sine";
+  if (o.out.empty()) o.out = "ehss_" + case_name + ".csv";
 
   install_signal_handlers();  // before the temporary exists: a signal must never leave it behind
   std::unique_ptr<backstep::sim::CsvTraceFile> file, modes_file;
@@ -613,7 +646,8 @@ int run_command_line(int argc, char** argv) {
                "ehss_sim: %s case, %s plant, %s controller: %ld rows -> %s\n"
                "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
                "  CVODE: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
-               o.reference_case.c_str(), o.plant.c_str(), o.controller.c_str(), result.rows,
+               case_name.c_str(), scenario.plant == EhssPlantKind::real ? "real" : "matched",
+               scenario.controller_path == ControllerPath::dual_numbers ? "dual" : "closed-form", result.rows,
                o.out.c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
                result.peak_abs_u_m, stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
                result.wall_time_s);

@@ -3,6 +3,8 @@
 #include "backstep/scenarios/ehss_simulation.hpp"
 
 #include <algorithm>
+#include <cfloat>
+#include <cstdio>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -42,41 +44,137 @@ EhssScenario make_defaults(EhssCase reference_case) {
   return s;
 }
 
-void validate(const EhssScenario& s) {
+std::string format_number(double value) {
+  std::ostringstream text;
+  text << value;
+  return text.str();
+}
+
+// γ > 0 must keep every entry of Γ = γ·diag(Θ_nom²) and γ_k = γ·ϱ_k,nom² a normal finite number:
+// beyond that the controller refuses Γ (overflow) or adaptation silently vanishes (underflow).
+std::optional<std::string> gamma_range_problem(const EhssScenario& s) {
+  if (s.gamma == 0.0) return std::nullopt;
+  const ControllerModel model(s.controller_nominal, ehss::Scaling{});
+  const auto nominal = model.nominal_parameters();
+  double lowest = 0.0, highest = DBL_MAX;
+  for (const auto& squares : {Eigen::VectorXd(nominal.extended_theta().cwiseAbs2()),
+                              Eigen::VectorXd(nominal.rho().cwiseAbs2())})
+    for (Eigen::Index i = 0; i < squares.size(); ++i) {
+      if (!(squares(i) > 0.0)) continue;
+      lowest = std::max(lowest, DBL_MIN / squares(i));
+      highest = std::min(highest, DBL_MAX / squares(i));
+    }
+  const auto gains = normalized_gains(s.c, s.gamma, nominal);
+  bool normal = gains.Gamma.allFinite() && gains.gamma.allFinite();
+  for (Eigen::Index i = 0; normal && i < gains.gamma.size(); ++i) normal = gains.gamma(i) >= DBL_MIN;
+  for (Eigen::Index i = 0; normal && i < gains.Gamma.rows(); ++i) normal = gains.Gamma(i, i) >= DBL_MIN;
+  if (normal) return std::nullopt;
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "gamma must be 0 or from %.3g to %.3g (Γ = γ·Θ_nom² must stay a finite normal number), got %g",
+                lowest, highest, s.gamma);
+  return std::string(text);
+}
+
+// One rule per field; the field is named as in a scenario file (ehss_scenario_file.hpp).
+std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
+  auto problem = [](std::string field, std::string message) {
+    return std::optional<EhssScenarioProblem>(EhssScenarioProblem{std::move(field), std::move(message)});
+  };
   for (std::size_t i = 0; i < s.c.size(); ++i)
     if (!(s.c[i] > 0.0) || !std::isfinite(s.c[i]))
-      throw std::invalid_argument("gain c" + std::to_string(i + 1) + " must be positive and finite");
+      return problem("controller.c", "gain c" + std::to_string(i + 1) + " must be positive and finite");
   if (!(s.gamma >= 0.0) || !std::isfinite(s.gamma))
-    throw std::invalid_argument("gamma must be >= 0 and finite");
-  s.plant_parameters.validate();
-  s.controller_nominal.validate();
+    return problem("controller.gamma", "gamma must be >= 0 and finite");
+  for (const auto* set : {&s.plant_parameters, &s.controller_nominal})
+    if (const auto invalid = set->first_invalid())
+      return problem((set == &s.plant_parameters ? "plant." : "controller_nominal.") + std::string(invalid->name),
+                     std::string("EHSS parameter ") + invalid->name + " " + invalid->requirement + ", got " +
+                         format_number(invalid->value));
+  if (const auto range = gamma_range_problem(s)) return problem("controller.gamma", *range);
   if (s.controller_kind == EhssControllerKind::pid) {
     const PidGains& g = s.pid;
-    for (double value : {g.kp_m_per_m, g.ki_m_per_m_s, g.kd_m_s_per_m})
+    const std::pair<double, const char*> gains[] = {
+        {g.kp_m_per_m, "kp_m_per_m"}, {g.ki_m_per_m_s, "ki_m_per_m_s"}, {g.kd_m_s_per_m, "kd_m_s_per_m"}};
+    for (const auto& [value, name] : gains)
       if (!(value >= 0.0) || !std::isfinite(value))
-        throw std::invalid_argument("PID gains must be >= 0 and finite");
+        return problem(std::string("controller.pid.") + name, "PID gains must be >= 0 and finite");
     if (!(g.spool_limit_m > 0.0) || !std::isfinite(g.spool_limit_m))
-      throw std::invalid_argument("PID spool limit must be positive and finite");
+      return problem("controller.pid.spool_limit_m", "PID spool limit must be positive and finite");
+  }
+  if (s.design == EhssDesign::robust && s.controller_kind == EhssControllerKind::tuning_functions) {
+    const EhssRobustTuning& r = s.robust;
+    auto all_of = [](const auto& values, auto in_range) {
+      return std::all_of(values.begin(), values.end(), [&](double v) { return std::isfinite(v) && in_range(v); });
+    };
+    auto positive = [](double v) { return v > 0.0; };
+    auto non_negative = [](double v) { return v >= 0.0; };
+    if (!all_of(r.theta_rate, positive))
+      return problem("controller.robust.theta_rate", "robust adaptation rates must be positive and finite");
+    if (!all_of(r.rho_rate, positive))
+      return problem("controller.robust.rho_rate", "robust adaptation rates must be positive and finite");
+    const std::pair<const std::array<double, 5>*, const char*> damping[] = {
+        {&r.kappa_w, "kappa_w"}, {&r.kappa_theta, "kappa_theta"}, {&r.kappa_x, "kappa_x"}};
+    for (const auto& [values, name] : damping)
+      if (!all_of(*values, non_negative))
+        return problem(std::string("controller.robust.") + name, "nonlinear damping must be >= 0 and finite");
+    if (!(r.box >= 1.0) || !std::isfinite(r.box))
+      return problem("controller.robust.box", "the projection box factor must be >= 1 and finite");
+    if (!all_of(r.process_noise, non_negative))
+      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
   }
   if (!(s.spool_command_limit_m >= 0.0) || !std::isfinite(s.spool_command_limit_m))
-    throw std::invalid_argument("spool command limit must be >= 0 and finite (0 = none)");
+    return problem("controller.spool_command_limit_m", "spool command limit must be >= 0 and finite (0 = none)");
+  const std::pair<double, const char*> plant_effects[] = {
+      {s.spool_stroke_limit_m, "spool_stroke_limit_m"},
+      {s.viscous_friction_n_s_per_m, "viscous_friction_n_s_per_m"},
+      {s.coulomb_friction_n, "coulomb_friction_n"}};
+  for (const auto& [value, name] : plant_effects)
+    if (!(value >= 0.0) || !std::isfinite(value))
+      return problem(std::string("plant.") + name, std::string(name) + " must be >= 0 and finite (0 = none)");
   const EhssSampling& sampling = s.sampling;
   if (!(sampling.sample_rate_hz >= 0.0) || !std::isfinite(sampling.sample_rate_hz))
-    throw std::invalid_argument("sample rate must be >= 0 and finite (0 = continuous)");
-  if (sampling.delay_samples < 0) throw std::invalid_argument("delay must be >= 0 samples");
+    return problem("sampling.sample_rate_hz", "sample rate must be >= 0 and finite (0 = continuous)");
+  if (sampling.delay_samples < 0) return problem("sampling.delay_samples", "delay must be >= 0 samples");
   if (!sampling.sampled() && sampling.delay_samples > 0)
-    throw std::invalid_argument("a delay needs a sample rate");
+    return problem("sampling.delay_samples", "a delay needs a sample rate");
   if (!sampling.sampled() && sampling.noise)
-    throw std::invalid_argument("measurement noise needs a sample rate (the continuous controller reads the exact state)");
+    return problem("sampling.noise",
+                   "measurement noise needs a sample rate (the continuous controller reads the exact state)");
   if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
-    throw std::invalid_argument("modes interval must be >= 0 and finite");
+    return problem("modes_interval_s", "modes interval must be >= 0 and finite");
   if (s.modes_interval_s > 0.0 && (sampling.sampled() || s.controller_kind == EhssControllerKind::pid))
-    throw std::invalid_argument("the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the tuning-function controller");
+    return problem("modes_interval_s",
+                   "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
+                   "tuning-function controller");
   if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
-    throw std::invalid_argument("noise scale must be >= 0 and finite");
+    return problem("sampling.noise_scale", "noise scale must be >= 0 and finite");
+  try {
+    s.simulation.validate();
+  } catch (const std::invalid_argument& e) {
+    // SimulationOptions names the duration only when the duration alone is wrong.
+    const std::string message = e.what();
+    return problem(message.rfind("duration must be", 0) == 0 ? "simulation.duration_s" : "simulation.output_step_s",
+                   message);
+  }
   if (sampling.sampled() && 1.0 / sampling.sample_rate_hz > s.simulation.duration_s)
-    throw std::invalid_argument("the sample period must not exceed the duration");
-  s.simulation.validate();
+    return problem("sampling.sample_rate_hz", "the sample period must not exceed the duration");
+  try {
+    detail::validate(s.simulation.cvode, 0.0);
+  } catch (const std::invalid_argument& e) {
+    // "CvodeOptions::<member> must be ...": the member is the file's key.
+    const std::string message = e.what();
+    const std::size_t begin = message.find("::"), end = message.find(' ');
+    const std::string member = begin != std::string::npos && end > begin + 2
+                                   ? message.substr(begin + 2, end - begin - 2)
+                                   : std::string("cvode");
+    return problem("simulation.cvode." + member, message);
+  }
+  return std::nullopt;
+}
+
+void validate(const EhssScenario& s) {
+  if (const auto problem = first_problem(s)) throw std::invalid_argument(problem->message);
 }
 
 double command_limit_model(const EhssScenario& s, const ControllerModel& model) {
@@ -544,6 +642,10 @@ std::vector<std::string> ehss_pid_trace_columns() {
 }
 
 EhssScenario EhssScenario::defaults(EhssCase reference_case) { return make_defaults(reference_case); }
+
+std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario) {
+  return first_problem(scenario);
+}
 
 std::vector<std::string> ehss_trace_columns() {
   return {"t",  "y_r", "x_L", "v_L", "P_L", "x_v", "v_v", "u", "e", "z1", "z2", "z3", "z4", "z5",

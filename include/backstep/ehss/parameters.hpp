@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -46,30 +47,45 @@ struct PhysicalParameters {
     return p;
   }
 
-  /// Throws std::invalid_argument naming the first parameter that is not positive and finite
-  /// (the friction coefficients may be zero).
+  /// A parameter out of its range: its name (the member's) and what it must be.
+  struct Invalid {
+    const char* name;
+    const char* requirement;  ///< "must be positive and finite" or "must be non-negative and finite"
+    double value;
+  };
+
+  /// The first parameter that is not positive and finite (the friction coefficients and the
+  /// leakage may be zero), or std::nullopt when every one is in range.
+  std::optional<Invalid> first_invalid() const {
+    constexpr const char* kPositive = "must be positive and finite";
+    constexpr const char* kNonNegative = "must be non-negative and finite";
+    const struct {
+      double value;
+      const char* name;
+      bool zero_allowed;
+    } checks[] = {{ram_area_m2, "ram_area_m2", false},
+                  {total_volume_m3, "total_volume_m3", false},
+                  {bulk_modulus_pa, "bulk_modulus_pa", false},
+                  {leakage_m3_per_s_pa, "leakage_m3_per_s_pa", true},
+                  {flow_gain_m2_per_s_sqrt_pa, "flow_gain_m2_per_s_sqrt_pa", false},
+                  {supply_pressure_pa, "supply_pressure_pa", false},
+                  {mass_kg, "mass_kg", false},
+                  {valve_frequency_rad_s, "valve_frequency_rad_s", false},
+                  {valve_damping, "valve_damping", false},
+                  {friction_position_n_per_m2, "friction_position_n_per_m2", true},
+                  {friction_velocity_n_s2_per_m2, "friction_velocity_n_s2_per_m2", true}};
+    for (const auto& check : checks) {
+      const bool in_range = check.zero_allowed ? check.value >= 0.0 : check.value > 0.0;
+      if (!in_range || !std::isfinite(check.value))
+        return Invalid{check.name, check.zero_allowed ? kNonNegative : kPositive, check.value};
+    }
+    return std::nullopt;
+  }
+
+  /// Throws std::invalid_argument naming the first parameter out of range (first_invalid).
   void validate() const {
-    auto positive = [](double value, const char* name) {
-      if (!(value > 0.0) || !std::isfinite(value))
-        throw std::invalid_argument(std::string("EHSS parameter ") + name +
-                                    " must be positive and finite");
-    };
-    auto non_negative = [](double value, const char* name) {
-      if (!(value >= 0.0) || !std::isfinite(value))
-        throw std::invalid_argument(std::string("EHSS parameter ") + name +
-                                    " must be non-negative and finite");
-    };
-    positive(ram_area_m2, "ram_area_m2");
-    positive(total_volume_m3, "total_volume_m3");
-    positive(bulk_modulus_pa, "bulk_modulus_pa");
-    non_negative(leakage_m3_per_s_pa, "leakage_m3_per_s_pa");
-    positive(flow_gain_m2_per_s_sqrt_pa, "flow_gain_m2_per_s_sqrt_pa");
-    positive(supply_pressure_pa, "supply_pressure_pa");
-    positive(mass_kg, "mass_kg");
-    positive(valve_frequency_rad_s, "valve_frequency_rad_s");
-    positive(valve_damping, "valve_damping");
-    non_negative(friction_position_n_per_m2, "friction_position_n_per_m2");
-    non_negative(friction_velocity_n_s2_per_m2, "friction_velocity_n_s2_per_m2");
+    if (const auto invalid = first_invalid())
+      throw std::invalid_argument(std::string("EHSS parameter ") + invalid->name + " " + invalid->requirement);
   }
 };
 

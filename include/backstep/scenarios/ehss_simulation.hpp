@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -167,6 +168,16 @@ std::vector<std::string> ehss_pid_trace_columns();
 /// What a sampled run adds: u_computed (the last sample's command, before delay and
 /// saturation; u is the applied one) and the last sample's measurements x_L_meas ... v_v_meas.
 std::vector<std::string> ehss_sampled_columns();
+
+/// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
+/// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.
+struct EhssScenarioProblem {
+  std::string field;
+  std::string message;
+};
+
+/// The first reason run_ehss_simulation would refuse the scenario, or std::nullopt.
+std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario);
 
 /// Runs the scenario, writing the header and one row per output time to `sink`. Throws
 /// std::invalid_argument for a bad scenario (before writing anything); a failing simulation
