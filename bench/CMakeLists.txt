@@ -81,5 +81,5 @@ if(backstep_have_casadi_peer AND BACKSTEP_BUILD_TESTS)
   target_include_directories(test_casadi_peer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_casadi_peer PRIVATE
     backstep::ehss_simulation backstep_casadi_peer backstep_warnings GTest::gtest_main)
-  gtest_discover_tests(test_casadi_peer DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(test_casadi_peer DISCOVERY_TIMEOUT 60 NO_PRETTY_VALUES)
 endif()

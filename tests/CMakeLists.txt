@@ -1,13 +1,15 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# One executable per test file; each is discovered by ctest test by test.
+# One executable per test file; each is discovered by ctest test by test. Parameterized tests
+# name their instances (INSTANTIATE_TEST_SUITE_P's name generator): NO_PRETTY_VALUES keeps
+# those names as they are instead of appending the printed parameter.
 function(backstep_add_test name)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE backstep::backstep ${ARG_LIBS} backstep_warnings GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 NO_PRETTY_VALUES)
 endfunction()
 
 backstep_add_test(test_dual)

@@ -198,7 +198,10 @@ TEST_P(EhssControllers, ClosedFormEqualsDualNumbersAtRandomStates) {
   std::snprintf(text, sizeof text, "%.3e", worst);
   RecordProperty("worst_relative_difference", text);
 }
-INSTANTIATE_TEST_SUITE_P(StepAndSine, EhssControllers, ::testing::Values(0, 1));
+INSTANTIATE_TEST_SUITE_P(StepAndSine, EhssControllers, ::testing::Values(0, 1),
+                         [](const ::testing::TestParamInfo<int>& info) {
+                           return std::string(info.param == 0 ? "step" : "sine");
+                         });
 
 // c = 1, Γ = I, γ = 1: valid gains whose values do not matter to the test.
 FastController::Gains unit_gains() {

@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <chrono>
 #include <csignal>
@@ -246,8 +247,40 @@ struct Refusal {
   const char* flag_named;  // what the one-line message must name
 };
 
-// Readable, stable test names for ctest (not the parameter's bytes and addresses).
+// gtest prints the arguments in a failure's parameter line.
 void PrintTo(const Refusal& refusal, std::ostream* os) { *os << refusal.arguments; }
+
+// The test's name from its arguments, without the common "--out a.csv":
+// "--out a.csv --atol -1e-9" -> "atol_minus1e_9", "--gains 1,2,x,4,5" -> "gains_1_2_x_4_5".
+std::string refusal_name(const ::testing::TestParamInfo<Refusal>& info) {
+  std::stringstream words(info.param.arguments);
+  std::vector<std::string> tokens;
+  for (std::string token; words >> token;) tokens.push_back(token);
+  std::string name;
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    if (tokens[i] == "--out" && i + 1 < tokens.size() && tokens[i + 1] == "a.csv") {
+      ++i;
+      continue;
+    }
+    std::string token = tokens[i].rfind("--", 0) == 0 ? tokens[i].substr(2) : tokens[i];
+    std::string word;
+    for (std::size_t k = 0; k < token.size(); ++k) {
+      const char ch = token[k];
+      const bool digit_follows = k + 1 < token.size() && std::isdigit(static_cast<unsigned char>(token[k + 1]));
+      if (std::isalnum(static_cast<unsigned char>(ch)))
+        word += ch;
+      else if (ch == '-' && k == 0 && digit_follows)
+        word += "minus";
+      else if (ch == '.' && k > 0 && std::isdigit(static_cast<unsigned char>(token[k - 1])) && digit_follows)
+        word += 'p';
+      else if (!word.empty() && word.back() != '_')
+        word += '_';
+    }
+    if (!name.empty()) name += '_';
+    name += word;
+  }
+  return name;
+}
 
 class EhssSimCliRefusal : public EhssSimCli, public ::testing::WithParamInterface<Refusal> {};
 
@@ -267,7 +300,6 @@ INSTANTIATE_TEST_SUITE_P(
                       Refusal{"--out a.csv --atol abc", "--atol"},
                       Refusal{"--out a.csv --rtol nan", "--rtol"},
                       Refusal{"--out a.csv --output-step inf", "--output-step"},
-                      Refusal{"--out a.csv --rtol 0", "--rtol"},
                       Refusal{"--out a.csv --atol -1e-9", "--atol"},
                       Refusal{"--out a.csv --output-step 0", "--output-step"},
                       Refusal{"--out a.csv --output-step 0.5", "--output-step"},
@@ -317,7 +349,8 @@ INSTANTIATE_TEST_SUITE_P(
                       // Item 3: the row limit, checked before anything is written.
                       Refusal{"--out a.csv --output-step 1e-12", "--max-rows"},
                       Refusal{"--out a.csv --max-rows 10", "--max-rows"},
-                      Refusal{"--out a.csv --max-rows 0", "--max-rows: must be an integer from 1 to"}));
+                      Refusal{"--out a.csv --max-rows 0", "--max-rows: must be an integer from 1 to"}),
+    refusal_name);
 
 // Whole argument lists (no --duration appended).
 class EhssSimCliRefusalAsIs : public EhssSimCli, public ::testing::WithParamInterface<Refusal> {};
@@ -348,7 +381,8 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"study --out s --draws 99999999999999999999", "--draws: must be an integer from 0 to 10000"},
         Refusal{"study --out s --draws -1", "--draws"},
         Refusal{"study --out s --seed -1", "--seed"},
-        Refusal{"study --out --jobs 2", "--out: is missing its value (next came --jobs)"}));
+        Refusal{"study --out --jobs 2", "--out: is missing its value (next came --jobs)"}),
+    refusal_name);
 
 TEST_F(EhssSimCli, TheRowLimitCountsEveryRowAndCanBeRaised) {
   // 0.02 s at 1 ms: t = 0, 0.001, ..., 0.02 is 21 rows.
