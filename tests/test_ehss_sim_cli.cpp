@@ -695,4 +695,107 @@ INSTANTIATE_TEST_SUITE_P(Obstacles, EhssSimCliFailedMove,
                                            Obstacle{"dangling_link", "No such file or directory"}),
                          [](const ::testing::TestParamInfo<Obstacle>& info) { return std::string(info.param.name); });
 
+
+// ---- Scenario files -------------------------------------------------------------------------
+
+void write_text(const fs::path& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+TEST_F(EhssSimCli, PrintScenarioReadBackIsTheDefaultsAndRunsTheSameTrace) {
+  const Result printed = run("--print-scenario", folder_);
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
+  EXPECT_NE(printed.out.find("[plant]"), std::string::npos);
+  EXPECT_NE(printed.out.find("mass_kg = 3.3  # m"), std::string::npos) << printed.out;
+  EXPECT_EQ(files_in_folder(), 0u);  // stdout only
+  write_text(folder_ / "defaults.toml", printed.out);
+  const Result again = run("--scenario defaults.toml --print-scenario", folder_);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(again.out, printed.out);
+  ASSERT_EQ(run("--duration 0.05 --out plain.csv", folder_).exit_code, 0);
+  const Result from_file = run("--scenario defaults.toml --duration 0.05 --out file.csv", folder_);
+  ASSERT_EQ(from_file.exit_code, 0) << from_file.err;
+  EXPECT_EQ(read_file(folder_ / "file.csv"), read_file(folder_ / "plain.csv"));
+}
+
+TEST_F(EhssSimCli, FlagsGivenOverrideTheScenarioFile) {
+  write_text(folder_ / "rig.toml",
+             "[reference]\ncase = \"sine\"\n[plant]\nmass_kg = 6.6\n[controller]\ngamma = 0.5\n"
+             "[simulation]\nduration_s = 0.02\n");
+  const Result r = run("--scenario rig.toml --gamma 2 --print-scenario", folder_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("gamma = 2.0"), std::string::npos) << r.out;      // the flag
+  EXPECT_NE(r.out.find("mass_kg = 6.6"), std::string::npos) << r.out;    // the file
+  EXPECT_NE(r.out.find("duration_s = 0.02"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("case = \"sine\""), std::string::npos) << r.out;
+  // --case replaces the file's case; the file's duration stays.
+  const Result step = run("--scenario rig.toml --case step --out step.csv", folder_);
+  ASSERT_EQ(step.exit_code, 0) << step.err;
+  EXPECT_EQ(lines_of(read_file(folder_ / "step.csv")).size(), 22u);  // header + 0.02 s at 1 ms
+  EXPECT_NE(step.err.find("step case"), std::string::npos) << step.err;
+  // The output's default name follows the file's case.
+  ASSERT_EQ(run("--scenario rig.toml", folder_).exit_code, 0);
+  EXPECT_TRUE(fs::exists(folder_ / "ehss_sine.csv"));
+}
+
+TEST_F(EhssSimCli, AHeavierRigFromAFileChangesTheTrace) {
+  write_text(folder_ / "heavy.toml", "[plant]\nmass_kg = 6.6\n");
+  ASSERT_EQ(run("--duration 0.05 --out thesis.csv", folder_).exit_code, 0);
+  ASSERT_EQ(run("--scenario heavy.toml --duration 0.05 --out heavy.csv", folder_).exit_code, 0);
+  const std::vector<std::string> thesis = lines_of(read_file(folder_ / "thesis.csv"));
+  const std::vector<std::string> heavy = lines_of(read_file(folder_ / "heavy.csv"));
+  ASSERT_EQ(thesis.size(), heavy.size());
+  EXPECT_EQ(thesis.front(), heavy.front());
+  EXPECT_NE(thesis.back(), heavy.back());
+}
+
+struct BadScenario {
+  const char* name;
+  const char* text;       // of rig.toml
+  const char* arguments;  // after --scenario rig.toml
+  const char* message;    // what the one line must contain
+};
+
+void PrintTo(const BadScenario& bad, std::ostream* os) { *os << bad.name; }
+
+class EhssSimCliBadScenario : public EhssSimCli, public ::testing::WithParamInterface<BadScenario> {};
+
+TEST_P(EhssSimCliBadScenario, ExitsTwoWithOneLineNamingThePlaceAndWritesNothing) {
+  const BadScenario bad = GetParam();
+  write_text(folder_ / "rig.toml", bad.text);
+  const Result r = run(std::string("--scenario rig.toml --duration 0.01 --out a.csv ") + bad.arguments, folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find(bad.message), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(files_in_folder(), 1u);  // rig.toml alone
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    ScenarioFiles, EhssSimCliBadScenario,
+    ::testing::Values(
+        BadScenario{"mass_negative", "[plant]\nmass_kg = -3.3\n", "",
+                    "ehss_sim: error: --scenario: rig.toml:2:11: plant.mass_kg: EHSS parameter mass_kg must be positive"},
+        BadScenario{"area_zero", "[plant]\nram_area_m2 = 0\n", "", "rig.toml:2:15: plant.ram_area_m2"},
+        BadScenario{"supply_pressure_zero", "[plant]\nsupply_pressure_pa = 0.0\n", "", "rig.toml:2:22: plant.supply_pressure_pa"},
+        BadScenario{"typo", "[plant]\nmass_kgg = 3.3\n", "", "rig.toml:2:1: plant.mass_kgg: unknown key (did you mean plant.mass_kg?)"},
+        BadScenario{"syntax", "[plant]\nmass_kg = \n", "", "--scenario: rig.toml:2:"},
+        // A file valid alone, made invalid by a flag: the flag is named.
+        BadScenario{"flag_conflicts_with_file", "[sampling]\nsample_rate_hz = 5000.0\nnoise = true\n",
+                    "--sample-rate 0", "rig.toml:3:9: sampling.noise: measurement noise needs a sample rate"},
+        BadScenario{"flag_needs_what_the_file_lacks", "[controller]\ngamma = 0.5\n", "--noise on",
+                    "--noise: measurement noise needs a sample rate"},
+        BadScenario{"print_with_out", "", "--print-scenario", "--print-scenario: writes to stdout"}),
+    [](const ::testing::TestParamInfo<BadScenario>& info) { return std::string(info.param.name); });
+
+TEST_F(EhssSimCli, AMissingScenarioFileExitsTwoNamingIt) {
+  const Result r = run("--scenario none.toml --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--scenario: none.toml: cannot open"), std::string::npos) << r.err;
+  EXPECT_EQ(files_in_folder(), 0u);
+}
+
+TEST_F(EhssSimCli, PrintScenarioToAFullDeviceExitsThree) {
+  const Result r = run("--print-scenario >/dev/full", folder_);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("--print-scenario: writing to stdout failed"), std::string::npos) << r.err;
+}
+
 }  // namespace

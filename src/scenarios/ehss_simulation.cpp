@@ -57,13 +57,20 @@ std::optional<std::string> gamma_range_problem(const EhssScenario& s) {
   const ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const auto nominal = model.nominal_parameters();
   double lowest = 0.0, highest = DBL_MAX;
+  bool zero = false;
   for (const auto& squares : {Eigen::VectorXd(nominal.extended_theta().cwiseAbs2()),
                               Eigen::VectorXd(nominal.rho().cwiseAbs2())})
     for (Eigen::Index i = 0; i < squares.size(); ++i) {
-      if (!(squares(i) > 0.0)) continue;
+      if (!(squares(i) > 0.0)) {
+        zero = true;
+        continue;
+      }
       lowest = std::max(lowest, DBL_MIN / squares(i));
       highest = std::min(highest, DBL_MAX / squares(i));
     }
+  if (zero)
+    return std::string("gamma must be 0 when a nominal parameter of Θ or ϱ is 0 (Γ = γ·Θ_nom² would not be "
+                       "positive definite)");
   const auto gains = normalized_gains(s.c, s.gamma, nominal);
   bool normal = gains.Gamma.allFinite() && gains.gamma.allFinite();
   for (Eigen::Index i = 0; normal && i < gains.gamma.size(); ++i) normal = gains.gamma(i) >= DBL_MIN;
