@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates every table and figure of the README's "Results" section: the design study
+# Regenerates every table and figure of docs/results.md and docs/sampled-data.md: the design study
 # (c, γ), the baselines, the robustness study (100 perturbed plants) and example (2.66), into
 # results/study/ (or the folder given as the first argument).
 set -euo pipefail

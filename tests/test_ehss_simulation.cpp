@@ -181,7 +181,7 @@ TEST(EhssSampledData, NonAdaptiveStepConvergesToTheContinuousRunAsTheRateGrows) 
 }
 
 // The thesis design (γ = 1, normalized gains) does not survive sampling: the loop diverges and
-// the run ends with that reason within a fraction of a second (README, "Sampled data").
+// the run ends with that reason within a fraction of a second (docs/sampled-data.md).
 TEST(EhssSampledData, ThesisDesignDivergesAtFiveKilohertzWithAClearReason) {
   MemoryTrace trace;
   const EhssRunResult r = run_ehss_simulation(sampled_step(5e3, 1.0, 2.0), trace);

@@ -1,7 +1,7 @@
 // ehss_sim: simulate the thesis' electro-hydraulic servo system under the adaptive
 // tuning-function controller and write the closed-loop trace as CSV.
 //
-// Exit status (README, "ehss_sim"): 0 success (also --help, --version); 2 bad input, nothing
+// Exit status (docs/cli.md): 0 success (also --help, --version); 2 bad input, nothing
 // written; 3 the simulation or a write failed (the rows until then kept in
 // <stem>.partial.csv), or an internal error; 128 + n killed by signal n (SIGINT, SIGTERM,
 // SIGHUP stop the run at its next row, keep the partial file, then re-raise the signal).
@@ -46,7 +46,7 @@ using backstep::sim::EhssScenario;
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;  // also a write error or an internal error
 
-// Limits (README): a run's rows (about 430 bytes each, so the default is ~4.3 GB) unless
+// Limits (docs/cli.md): a run's rows (about 430 bytes each, so the default is ~4.3 GB) unless
 // --max-rows says otherwise; threads and robustness draws of the study (each draw is six runs
 // whose results, ~2 KB each, are held until the summary).
 constexpr long long kDefaultMaxRows = 10'000'000;

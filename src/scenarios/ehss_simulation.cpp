@@ -40,7 +40,7 @@ EhssScenario make_defaults(EhssCase reference_case) {
   s.simulation.output_step_s = 1e-3;
   s.simulation.cvode.relative_tolerance = 1e-8;
   s.simulation.cvode.absolute_tolerance = 1e-10;
-  s.simulation.cvode.use_exact_jacobian = false;  // difference quotients (see README)
+  s.simulation.cvode.use_exact_jacobian = false;  // difference quotients (docs/performance.md)
   return s;
 }
 
@@ -189,7 +189,7 @@ double command_limit_model(const EhssScenario& s, const ControllerModel& model) 
                                        : std::numeric_limits<double>::infinity();
 }
 
-// Stops a run whose loop has gone unstable, with the reason (documented in the README).
+// Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
 void check_divergence(double t, double error_m, double load_pressure_pa, double supply_pressure_pa) {
   std::ostringstream message;
   if (std::abs(error_m) > kDivergedTrackingError_m) {

@@ -1,5 +1,5 @@
 // Physical parameters of the single-rod electro-hydraulic servo system (EHSS) of the thesis,
-// Table 4.2, in SI units, with every ambiguity of the table resolved (see README, "EHSS model").
+// Table 4.2, in SI units, with every ambiguity of the table resolved (docs/ehss-model.md).
 #pragma once
 
 #include <cmath>
@@ -27,7 +27,7 @@ struct PhysicalParameters {
   double friction_position_n_per_m2 = 10.0;     // ξ1
   double friction_velocity_n_s2_per_m2 = 0.3;   // ξ2
 
-  /// Table 4.2 as read in the README.
+  /// Table 4.2 as read in docs/ehss-model.md.
   static PhysicalParameters thesis_table_4_2() { return {}; }
 
   /// The controller's nominal ("*") parameters, thesis section 4.5: S* = 0.9 S,

@@ -63,7 +63,7 @@ constexpr double kDivergedLoadPressureFraction = 0.95;
 /// normalization scaled down until the sampled-data linearization of the loop along the default
 /// step (SampledLinearization::largest_stable_period) allows well over the 5 kHz period; θ3 and
 /// b3, whose normalized gains are ~1e3 times the others', get 1e-3 of the common factor. With
-/// the damping below the loop's limit is 348 µs whatever the rates (README, "Sampled data").
+/// the damping below the loop's limit is 348 µs whatever the rates (docs/sampled-data.md).
 struct EhssRobustTuning {
   /// Γ_jj = γ·rate_j·Θ_nom,j² (θ1..θ6, b2, b3), γ_k = γ·rate_k·ϱ_k,nom² (ϱ2, ϱ3, ϱ5).
   std::array<double, 8> theta_rate{1e-3, 1e-3, 1e-6, 1e-3, 1e-3, 1e-3, 1e-3, 1e-6};
