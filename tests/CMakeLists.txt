@@ -35,7 +35,7 @@ if(TARGET backstep_ehss_simulation)
   backstep_add_test(test_ehss_study LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_scenario_file LIBS backstep::ehss_simulation)
   target_compile_definitions(test_ehss_scenario_file PRIVATE
-    BACKSTEP_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/scenarios")
+    BACKSTEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 if(TARGET ehss_sim)
   backstep_add_test(test_ehss_sim_cli)

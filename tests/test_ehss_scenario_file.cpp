@@ -272,12 +272,25 @@ TEST(EhssScenarioFile, AFileThatCannotBeReadIsNamed) {
   }
 }
 
-TEST(EhssScenarioFile, TheShippedScenariosReadAndTheThesisRigIsTheDefault) {
-  const std::string folder = BACKSTEP_SCENARIOS_DIR;
-  const EhssScenarioFile thesis = read_ehss_scenario_file(folder + "/thesis-rig.toml");
-  expect_same_scenario(thesis.scenario, EhssScenario::defaults(EhssCase::step));
+std::string contents_of(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+TEST(EhssScenarioFile, TheShippedScenariosAndTheDocsAreWhatTheWriterWrites) {
+  const std::string root = BACKSTEP_SOURCE_DIR;
+  const std::string defaults = written(EhssScenario::defaults(EhssCase::step));
+  // scenarios/thesis-rig.toml and the key list of docs/scenario-files.md are its output.
+  EXPECT_EQ(contents_of(root + "/scenarios/thesis-rig.toml"), defaults);
+  EXPECT_NE(contents_of(root + "/docs/scenario-files.md").find("```toml\n" + defaults + "```"), std::string::npos)
+      << "docs/scenario-files.md: paste the output of ehss_sim --print-scenario";
   for (const char* name : {"heavy-load.toml", "robust-5khz.toml"})
-    EXPECT_NO_THROW(read_ehss_scenario_file(folder + "/" + name)) << name;
+    EXPECT_NO_THROW(read_ehss_scenario_file(root + "/scenarios/" + name)) << name;
+  const EhssScenarioFile heavy = read_ehss_scenario_file(root + "/scenarios/heavy-load.toml");
+  EXPECT_EQ(heavy.scenario.plant_parameters.mass_kg, 6.6);
+  EXPECT_EQ(heavy.scenario.controller_nominal.mass_kg, 5.28);
 }
 
 }  // namespace
