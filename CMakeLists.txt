@@ -86,6 +86,17 @@ if(BACKSTEP_IS_TOP_LEVEL)
   endif()
 endif()
 
+# ---- API reference: `cmake --build build --target docs` (Doxygen, warnings are errors) ----
+find_program(BACKSTEP_DOXYGEN doxygen)
+if(BACKSTEP_IS_TOP_LEVEL AND BACKSTEP_DOXYGEN)
+  add_custom_target(docs
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/docs
+    COMMAND ${CMAKE_COMMAND} -E env BACKSTEP_DOCS_DIR=${PROJECT_BINARY_DIR}/docs ${BACKSTEP_DOXYGEN} docs/Doxyfile
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    COMMENT "Doxygen: ${PROJECT_BINARY_DIR}/docs/html/index.html"
+    VERBATIM)
+endif()
+
 if(TARGET backstep_sim AND (BACKSTEP_BUILD_APPS OR BACKSTEP_BUILD_TESTS OR BACKSTEP_BUILD_BENCHMARKS))
   add_subdirectory(src)
 endif()

@@ -24,8 +24,8 @@ class EhssScenarioFileError : public std::invalid_argument {
 
 /// A scenario read from a file, with where the file set each key.
 struct EhssScenarioFile {
-  EhssScenario scenario;
-  std::string path;
+  EhssScenario scenario;  ///< the defaults, then every key of the file
+  std::string path;       ///< as given (the messages' file name)
   /// "line:column" of every key the file sets, by dotted name ("plant.mass_kg").
   std::map<std::string, std::string> positions;
 

@@ -396,8 +396,8 @@ class CsvTraceFile final : public TraceSink {
   /// Replaces the target with the complete trace; throws std::runtime_error like
   /// AtomicFile::commit() (after a write error, keep_as_partial() can still keep the rows).
   void commit() { file_.commit(); }
-  /// Keeps what was written as <stem>.partial.csv beside the resolved target, ending with
-  /// "# PARTIAL: <reason>" (where the disk allows); returns that path. The target itself is
+  /// Keeps what was written as `<stem>.partial.csv` beside the resolved target, ending with
+  /// `# PARTIAL: <reason>` (where the disk allows); returns that path. The target itself is
   /// left untouched. Throws std::runtime_error naming the kept temporary when the move fails.
   std::filesystem::path keep_as_partial(const std::string& reason) {
     std::string line = reason;
