@@ -277,8 +277,8 @@ struct Scale {
 // Innermost layers, Dual<double, N>: out.d[k] = f(k) for every component. The loop writes a
 // local array, copied into `out` after it, so the compiler needs no proof that `out` does not
 // overlap what f reads (restrict would be lost once these are inlined into the sparse layers'
-// loops): it then emits vector code, where it emitted scalar code reloading the operands after
-// every store (the whole EHSS step: 1.25x faster).
+// loops): it then emits vector code instead of scalar code that reloads the operands after
+// every store (docs/performance.md).
 template <class T, class F>
 BACKSTEP_ALWAYS_INLINE void dense_assign(T& out, F&& f) {
   decltype(out.d) result;

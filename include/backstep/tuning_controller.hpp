@@ -9,13 +9,12 @@
 // Cost: α_K needs ∇α_{K-1}, obtained by evaluating level K-1 on nested duals. Every layer of
 // those duals differentiates only the N_{K-1} variables α_{K-1} depends on
 // (StrictFeedbackStructure): the results are then scattered into the caller's wider layers,
-// whose other components are identically zero. (Sizing only the outermost layer that way and
-// carrying the callers' layers through, the first design, cost 4x more on the EHSS.) Entries
-// of w_K, τ_K and Σ z_k ∂α_{k-1}/∂Θ̂ that the plant's structure makes zero are never formed
-// (2.2x on the EHSS), and the nested layers skip their zero components at run time (dual.hpp,
-// 3x more). Every value is written where it is consumed: variables are seeded in place, and
-// products, quotients and the terms of ᾱ_K go straight into their results (1.4x more).
-// Nothing is allocated on the heap.
+// whose other components are identically zero, so no layer carries derivatives that are zero
+// by construction. Entries of w_K, τ_K and Σ z_k ∂α_{k-1}/∂Θ̂ that the plant's structure makes
+// zero are never formed, and the nested layers skip their zero components at run time
+// (dual.hpp). Every value is written where it is consumed: variables are seeded in place, and
+// products, quotients and the terms of ᾱ_K go straight into their results. Nothing is
+// allocated on the heap. What each of these buys is measured in docs/performance.md.
 //
 // Options (Gains::kappa_*, Gains::bounds; docs/projection-and-damping.md): nonlinear damping
 // is a term of ᾱ_i, so the nested duals differentiate it in later steps like the rest; the

@@ -63,15 +63,15 @@ constexpr double kDivergedLoadPressureFraction = 0.95;
 /// normalization scaled down until the sampled-data linearization of the loop along the default
 /// step (SampledLinearization::largest_stable_period) allows well over the 5 kHz period; θ3 and
 /// b3, whose normalized gains are ~1e3 times the others', get 1e-3 of the common factor. With
-/// the damping below the loop's limit is 348 µs whatever the rates (docs/sampled-data.md).
+/// the damping below, the damping rather than the rates sets the loop's largest stable sample
+/// period (docs/sampled-data.md).
 struct EhssRobustTuning {
   /// Γ_jj = γ·rate_j·Θ_nom,j² (θ1..θ6, b2, b3), γ_k = γ·rate_k·ϱ_k,nom² (ϱ2, ϱ3, ϱ5).
   std::array<double, 8> theta_rate{1e-3, 1e-3, 1e-6, 1e-3, 1e-3, 1e-3, 1e-3, 1e-6};
   std::array<double, 3> rho_rate{1e-3, 1e-6, 1e-3};
   /// Nonlinear damping. κ_x Σ(∂α_{i−1}/∂x_k)² does not scale with Γ, so it is what makes the
-  /// slowly adapting loop robust to the parameter errors it starts with (±20 % plants, 5 kHz,
-  /// noise, 20 draws: 11 of 40 runs diverged without it, none with 0.3 and this filter; 0.5 or 1
-  /// made every run diverge: the damping's gain is what sets the 348 µs period limit).
+  /// slowly adapting loop robust to the parameter errors it starts with; a larger gain shortens
+  /// the largest stable sample period (0.3 and what larger gains do: docs/sampled-data.md).
   /// κ_w z_i w_iᵀΓw_i acts with Γ and is small at these rates.
   std::array<double, 5> kappa_w{0.3, 0.3, 0.3, 0.3, 0.3};
   std::array<double, 5> kappa_theta{0, 0, 0, 0, 0};
@@ -81,8 +81,8 @@ struct EhssRobustTuning {
   double box = 3.0;
   /// Kalman filter: model-error intensity per state (per-unit² per second). Position and spool
   /// position follow exact kinematics (ẋ0 = ω0 x1, ẋ3 = ω0 x4); the pressure's is the size of
-  /// a 20 % error in θ3 at the sine's velocity (0.3, a filter trusting its model more, halves
-  /// the nominal sine's RMS error but let 1 of 40 sampled ±20 % runs diverge; 3, 4 of 40).
+  /// a 20 % error in θ3 at the sine's velocity: trusting the model more trades robustness for
+  /// the nominal error (docs/sampled-data.md).
   std::array<double, 5> process_noise{1e-12, 1e-5, 1.0, 1e-10, 1e-2};
 };
 

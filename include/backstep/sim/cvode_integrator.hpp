@@ -78,8 +78,7 @@ namespace backstep::sim {
 
 /// The dense direct solver of CVODE's Newton iterations: SUNDIALS' own (SUNLinSol_Dense), or
 /// Eigen's partial-pivoting LU on the fixed-size N×N matrix. Same algorithm; for small N the
-/// fixed-size one is several times faster (the 17-state EHSS loop spends a quarter of its time
-/// in SUNDIALS' dense LU otherwise; see bench/).
+/// fixed-size one is faster (docs/performance.md).
 enum class CvodeLinearSolver { sundials_dense, eigen_fixed_size_lu };
 
 struct CvodeOptions {

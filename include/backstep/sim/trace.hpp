@@ -380,8 +380,8 @@ class CsvTraceFile final : public TraceSink {
   void row(const std::vector<double>& values) override {
     if (const int signal_number = stop_signal()) throw StopRequested(signal_number);
     if (values.size() != columns_) throw std::logic_error("CsvTraceFile: row width differs from header");
-    // The same text as printf("%.12g"), several times faster: CSV formatting otherwise costs
-    // a quarter of a 10 s simulation.
+    // The same text as printf("%.12g") without printf's format parsing and locale: formatting
+    // is a large share of a simulation's time (docs/performance.md).
     char* const begin = file_.reserve(32 * values.size() + 1);
     char* end = begin;
     for (std::size_t i = 0; i < values.size(); ++i) {
