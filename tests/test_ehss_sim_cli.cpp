@@ -792,6 +792,13 @@ TEST_F(EhssSimCli, AMissingScenarioFileExitsTwoNamingIt) {
   EXPECT_EQ(files_in_folder(), 0u);
 }
 
+TEST_F(EhssSimCli, AnEndlessScenarioFileIsRefusedNotRead) {
+  const Result r = run("--scenario /dev/zero --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--scenario: /dev/zero: larger than 1 MiB"), std::string::npos) << r.err;
+  EXPECT_EQ(files_in_folder(), 0u);
+}
+
 TEST_F(EhssSimCli, PrintScenarioToAFullDeviceExitsThree) {
   const Result r = run("--print-scenario >/dev/full", folder_);
   EXPECT_EQ(r.exit_code, 3) << r.err;

@@ -25,6 +25,9 @@
 namespace backstep::sim {
 namespace {
 
+// Every key with its comment is about 5 KB; a file near this limit is not a scenario.
+constexpr std::size_t kMaxScenarioFileBytes = 1 << 20;
+
 // A key naming one of a few words, stored in an enum.
 struct Choice {
   std::vector<std::string> words;
@@ -390,10 +393,14 @@ EhssScenarioFile read_ehss_scenario_file(const std::string& path, std::optional<
   if (std::filesystem::is_directory(path, ec)) throw EhssScenarioFileError(path + ": is a folder, not a scenario file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw EhssScenarioFileError(path + ": cannot open: " + std::strerror(errno));
-  std::ostringstream text;
-  text << in.rdbuf();
+  // Bounded: a device such as /dev/zero must be refused, not read until memory runs out.
+  std::string text(kMaxScenarioFileBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
   if (in.bad()) throw EhssScenarioFileError(path + ": cannot read: " + std::strerror(errno));
-  return parse_ehss_scenario(text.str(), path, reference_case);
+  if (in.gcount() > static_cast<std::streamsize>(kMaxScenarioFileBytes))
+    throw EhssScenarioFileError(path + ": larger than 1 MiB, not a scenario file");
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  return parse_ehss_scenario(text, path, reference_case);
 }
 
 void write_ehss_scenario(std::ostream& out, const EhssScenario& scenario) {

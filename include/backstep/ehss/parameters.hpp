@@ -49,9 +49,9 @@ struct PhysicalParameters {
 
   /// A parameter out of its range: its name (the member's) and what it must be.
   struct Invalid {
-    const char* name;
+    const char* name;         ///< the member's name, e.g. "mass_kg"
     const char* requirement;  ///< "must be positive and finite" or "must be non-negative and finite"
-    double value;
+    double value;             ///< what it holds
   };
 
   /// The first parameter that is not positive and finite (the friction coefficients and the

@@ -43,7 +43,7 @@ EhssScenarioFile parse_ehss_scenario(const std::string& text, const std::string&
                                      std::optional<EhssCase> reference_case = std::nullopt);
 
 /// parse_ehss_scenario on the contents of the file at `path` (EhssScenarioFileError when it
-/// cannot be read).
+/// cannot be read, is a folder or is larger than 1 MiB).
 EhssScenarioFile read_ehss_scenario_file(const std::string& path,
                                          std::optional<EhssCase> reference_case = std::nullopt);
 
