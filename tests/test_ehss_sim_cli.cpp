@@ -217,7 +217,7 @@ TEST_F(EhssSimCli, HelpListsTheOptionsAndExitsZero) {
   const Result r = run("--help", folder_);
   EXPECT_EQ(r.exit_code, 0);
   for (const char* flag : {"--case", "--duration", "--gains", "--gamma", "--plant", "--rtol", "--atol",
-                           "--output-step", "--out", "--version", "--controller"})
+                           "--output-step", "--out", "--version", "--controller", "--scenario", "--print-scenario"})
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 

@@ -16,10 +16,13 @@
 
 namespace backstep::sim {
 
+/// The thesis' references: the prefiltered 0.1 m step or 0.1 sin(t) m.
 enum class EhssCase { step, sine };
 /// The adaptive tuning-function controller (γ = 0: non-adaptive backstepping on the nominal
 /// model) or the PID baseline.
 enum class EhssControllerKind { tuning_functions, pid };
+/// The thesis plant (orifice by the sign of x_v, optional extra effects) or exactly the
+/// controller's model class with the true parameters.
 enum class EhssPlantKind { real, matched };
 /// Which implementation of the same law runs the loop.
 enum class ControllerPath { closed_form, dual_numbers };
@@ -27,10 +30,10 @@ enum class ControllerPath { closed_form, dual_numbers };
 /// A PID position loop on the spool command, u = sat(Kp e + Ki ∫e + Kd ė), e = y_r - x_L,
 /// with the command limited to ±spool_limit_m as a real valve driver would.
 struct PidGains {
-  double kp_m_per_m = 0.0;
-  double ki_m_per_m_s = 0.0;
-  double kd_m_s_per_m = 0.0;
-  double spool_limit_m = 0.0;
+  double kp_m_per_m = 0.0;    ///< Kp, m of spool per m of error
+  double ki_m_per_m_s = 0.0;  ///< Ki, m of spool per m·s of error
+  double kd_m_s_per_m = 0.0;  ///< Kd, m of spool per m/s of error
+  double spool_limit_m = 0.0; ///< the command limit
   /// Tuned from the nominal valve-to-velocity gain K_v = C* √P_s / S* (m/s per m of spool):
   /// crossover ω_c = Kp K_v = 60 rad/s (a quarter of the valve's 255 rad/s, far below the
   /// ≈1840 rad/s hydraulic mode), integral corner at ω_c/10, no derivative action (the
@@ -43,11 +46,11 @@ struct PidGains {
 /// samples, the command held between samples and applied delay_samples samples late.
 struct EhssSampling {
   double sample_rate_hz = 0.0;  ///< 0: continuous
-  int delay_samples = 0;
+  int delay_samples = 0;       ///< u computed at t_k is applied from t_{k+D}
   bool noise = false;           ///< the default sensor noise (default_sensor_noise) × noise_scale
-  double noise_scale = 1.0;
+  double noise_scale = 1.0;     ///< factor on the default noise's σ
   std::uint64_t seed = 0;       ///< of the noise
-  bool sampled() const { return sample_rate_hz > 0.0; }
+  bool sampled() const { return sample_rate_hz > 0.0; }  ///< a sample rate is set
 };
 
 /// The default sensor noise, σ of one sample: x_L 1 µm, v_L 1 mm/s, P_L 0.1 % of the (nominal)
@@ -92,34 +95,39 @@ struct EhssRobustTuning {
 /// nonlinear damping, and, when sampled, a Kalman filter on the measurements).
 enum class EhssDesign { thesis, robust };
 
+/// One EHSS run: reference, controller and design, plant, sampling, simulation settings.
+/// Scenario files (ehss_scenario_file.hpp) hold every member but modes_interval_s.
 struct EhssScenario {
-  EhssCase reference_case = EhssCase::step;
-  EhssControllerKind controller_kind = EhssControllerKind::tuning_functions;
+  EhssCase reference_case = EhssCase::step;  ///< the reference
+  EhssControllerKind controller_kind = EhssControllerKind::tuning_functions;  ///< the law
+  /// The PID baseline's gains (used when controller_kind = pid).
   PidGains pid = PidGains::tuned_for(ehss::PhysicalParameters::thesis_table_4_2().nominal());
-  EhssDesign design = EhssDesign::thesis;
+  EhssDesign design = EhssDesign::thesis;  ///< the adaptive design
   EhssRobustTuning robust;  ///< the robust design's tuning (used when design = robust)
-  std::array<double, 5> c{100.0, 100.0, 50.0, 50.0, 50.0};
+  std::array<double, 5> c{100.0, 100.0, 50.0, 50.0, 50.0};  ///< gains c1..c5 (1/s)
   /// Scales the design's adaptation rates (thesis: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²).
   /// γ = 0: no adaptation.
   double gamma = 1.0;
-  EhssPlantKind plant = EhssPlantKind::real;
-  ControllerPath controller_path = ControllerPath::closed_form;  // for controller_kind tuning_functions
+  EhssPlantKind plant = EhssPlantKind::real;  ///< the simulated plant's equations
+  /// Which implementation runs the tuning-function law (the robust design always uses the
+  /// dual-number core).
+  ControllerPath controller_path = ControllerPath::closed_form;
   /// The simulated plant's parameters.
   ehss::PhysicalParameters plant_parameters = ehss::PhysicalParameters::thesis_table_4_2();
   /// What the controller believes (its β, x3 and initial estimates): the thesis' "*" set.
   ehss::PhysicalParameters controller_nominal =
       ehss::PhysicalParameters::thesis_table_4_2().nominal();
   /// Extra plant effects for the real plant (ignored by the matched plant).
-  double spool_stroke_limit_m = 0.0;
-  double viscous_friction_n_s_per_m = 0.0;
-  double coulomb_friction_n = 0.0;
+  double spool_stroke_limit_m = 0.0;        ///< 0 = none
+  double viscous_friction_n_s_per_m = 0.0;  ///< B of B v_L
+  double coulomb_friction_n = 0.0;          ///< F_c of F_c tanh(v_L / v_c)
   /// Saturation of the spool command, |u| ≤ limit (m), as a valve driver's; 0 = none.
   double spool_command_limit_m = 0.0;
-  EhssSampling sampling;         // continuous by default
+  EhssSampling sampling;         ///< continuous by default
   /// > 0: linearize the continuous closed loop every this many seconds of the run and report
   /// its modes (EhssRunResult::modes); continuous runs of the adaptive controller only.
   double modes_interval_s = 0.0;
-  SimulationOptions simulation;  // duration, output step, CVODE tolerances
+  SimulationOptions simulation;  ///< duration, output step, CVODE tolerances
 
   /// The thesis cases: 0.1 m step (6th-order prefilter, ω = 52.3 rad/s) over 2 s, or
   /// 0.1 sin(t) m over 10 s; rtol 1e-8, atol 1e-10, 1 ms output grid.
@@ -134,7 +142,7 @@ constexpr double kSineFrequency_rad_s = 1.0;
 
 /// The linearized continuous closed loop at one time of a run (sim/linearization.hpp).
 struct EhssModeSample {
-  double t = 0.0;
+  double t = 0.0;                  ///< time of the linearization (s)
   double fastest_rad_s = 0.0;       ///< |λ| of the fastest decaying mode
   double fastest_damping = 0.0;     ///< its damping ratio
   double max_stable_period_s = 0.0; ///< min over decaying modes of 2|Re λ|/|λ|² (Euler bound)
@@ -142,22 +150,22 @@ struct EhssModeSample {
   /// Euler estimates) gains no growing mode (SampledLinearization::largest_stable_period).
   double sampled_max_stable_period_s = 0.0;
   double limiting_real = 0.0, limiting_imag = 0.0;  ///< the mode that sets it (rad/s)
-  int growing_modes = 0;
+  int growing_modes = 0;  ///< modes of the continuous loop with Re λ > 0
 };
 
+/// What a run did: how it ended and its metrics over the rows written.
 struct EhssRunResult {
-  SimulationOutcome outcome;
-  long rows = 0;
-  double wall_time_s = 0.0;
-  // Over the rows written:
-  double max_abs_error_m = 0.0;
-  double rms_error_m = 0.0;
-  double final_abs_error_m = 0.0;
-  double peak_abs_u_m = 0.0;
-  double peak_abs_load_pressure_pa = 0.0;
-  double settling_time_s = 0.0;  // last time |e| > 2 % of the step; NaN for the sine
-  double rms_error_after_2s_m = 0.0;  // RMS e over t ≥ 2 s (NaN when the run is shorter)
-  std::vector<EhssModeSample> modes;  // when the scenario asked for them
+  SimulationOutcome outcome;  ///< completed, or the failure and when
+  long rows = 0;              ///< rows written (t = 0 included)
+  double wall_time_s = 0.0;   ///< of the whole run
+  double max_abs_error_m = 0.0;            ///< max |e|
+  double rms_error_m = 0.0;                ///< RMS e
+  double final_abs_error_m = 0.0;          ///< |e| of the last row
+  double peak_abs_u_m = 0.0;               ///< max |u|
+  double peak_abs_load_pressure_pa = 0.0;  ///< max |P_L|
+  double settling_time_s = 0.0;  ///< last time |e| > 2 % of the step; NaN for the sine
+  double rms_error_after_2s_m = 0.0;  ///< RMS e over t ≥ 2 s (NaN when the run is shorter)
+  std::vector<EhssModeSample> modes;  ///< when the scenario asked for them
 };
 
 /// The trace's columns (SI units; z in the controller's per-unit coordinates). A sampled run
@@ -172,8 +180,8 @@ std::vector<std::string> ehss_sampled_columns();
 /// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
 /// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.
 struct EhssScenarioProblem {
-  std::string field;
-  std::string message;
+  std::string field;    ///< dotted, as a scenario file's key
+  std::string message;  ///< what run_ehss_simulation would throw
 };
 
 /// The first reason run_ehss_simulation would refuse the scenario, or std::nullopt.
