@@ -93,6 +93,17 @@ if(BACKSTEP_IS_TOP_LEVEL)
   endif()
 endif()
 
+# ---- API reference: `cmake --build build --target docs` (Doxygen, warnings are errors) ----
+find_program(BACKSTEP_DOXYGEN doxygen)
+if(BACKSTEP_IS_TOP_LEVEL AND BACKSTEP_DOXYGEN)
+  add_custom_target(docs
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/docs
+    COMMAND ${CMAKE_COMMAND} -E env BACKSTEP_DOCS_DIR=${PROJECT_BINARY_DIR}/docs ${BACKSTEP_DOXYGEN} docs/Doxyfile
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    COMMENT "Doxygen: ${PROJECT_BINARY_DIR}/docs/html/index.html"
+    VERBATIM)
+endif()
+
 if(BACKSTEP_BUILD_PYTHON)
   if(NOT TARGET backstep_sim)
     message(FATAL_ERROR "backstep: the Python module needs SUNDIALS (CVODE); install libsundials-dev")
@@ -112,6 +123,7 @@ endif()
 if(BACKSTEP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  add_subdirectory(examples)
 endif()
 if(BACKSTEP_BUILD_BENCHMARKS)
   add_subdirectory(bench)

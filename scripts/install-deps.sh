@@ -5,7 +5,8 @@
 #   scripts/install-deps.sh --bench    also Google Benchmark's peer, CasADi
 set -euo pipefail
 
-packages=(cmake ninja-build g++ libeigen3-dev libsundials-dev libgtest-dev libcli11-dev libbenchmark-dev)
+packages=(cmake ninja-build g++ pkg-config libeigen3-dev libsundials-dev libgtest-dev libcli11-dev libbenchmark-dev
+          libtomlplusplus-dev doxygen)
 # The Python extension needs the interpreter's headers: Debian's python3 has them in python3-dev
 # (a pyenv or other self-built python3 ships its own).
 if command -v python3 >/dev/null 2>&1 &&

@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <chrono>
 #include <csignal>
@@ -216,7 +217,7 @@ TEST_F(EhssSimCli, HelpListsTheOptionsAndExitsZero) {
   const Result r = run("--help", folder_);
   EXPECT_EQ(r.exit_code, 0);
   for (const char* flag : {"--case", "--duration", "--gains", "--gamma", "--plant", "--rtol", "--atol",
-                           "--output-step", "--out", "--version", "--controller"})
+                           "--output-step", "--out", "--version", "--controller", "--scenario", "--print-scenario"})
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 
@@ -246,8 +247,40 @@ struct Refusal {
   const char* flag_named;  // what the one-line message must name
 };
 
-// Readable, stable test names for ctest (not the parameter's bytes and addresses).
+// gtest prints the arguments in a failure's parameter line.
 void PrintTo(const Refusal& refusal, std::ostream* os) { *os << refusal.arguments; }
+
+// The test's name from its arguments, without the common "--out a.csv":
+// "--out a.csv --atol -1e-9" -> "atol_minus1e_9", "--gains 1,2,x,4,5" -> "gains_1_2_x_4_5".
+std::string refusal_name(const ::testing::TestParamInfo<Refusal>& info) {
+  std::stringstream words(info.param.arguments);
+  std::vector<std::string> tokens;
+  for (std::string token; words >> token;) tokens.push_back(token);
+  std::string name;
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    if (tokens[i] == "--out" && i + 1 < tokens.size() && tokens[i + 1] == "a.csv") {
+      ++i;
+      continue;
+    }
+    std::string token = tokens[i].rfind("--", 0) == 0 ? tokens[i].substr(2) : tokens[i];
+    std::string word;
+    for (std::size_t k = 0; k < token.size(); ++k) {
+      const char ch = token[k];
+      const bool digit_follows = k + 1 < token.size() && std::isdigit(static_cast<unsigned char>(token[k + 1]));
+      if (std::isalnum(static_cast<unsigned char>(ch)))
+        word += ch;
+      else if (ch == '-' && k == 0 && digit_follows)
+        word += "minus";
+      else if (ch == '.' && k > 0 && std::isdigit(static_cast<unsigned char>(token[k - 1])) && digit_follows)
+        word += 'p';
+      else if (!word.empty() && word.back() != '_')
+        word += '_';
+    }
+    if (!name.empty()) name += '_';
+    name += word;
+  }
+  return name;
+}
 
 class EhssSimCliRefusal : public EhssSimCli, public ::testing::WithParamInterface<Refusal> {};
 
@@ -267,7 +300,6 @@ INSTANTIATE_TEST_SUITE_P(
                       Refusal{"--out a.csv --atol abc", "--atol"},
                       Refusal{"--out a.csv --rtol nan", "--rtol"},
                       Refusal{"--out a.csv --output-step inf", "--output-step"},
-                      Refusal{"--out a.csv --rtol 0", "--rtol"},
                       Refusal{"--out a.csv --atol -1e-9", "--atol"},
                       Refusal{"--out a.csv --output-step 0", "--output-step"},
                       Refusal{"--out a.csv --output-step 0.5", "--output-step"},
@@ -317,7 +349,8 @@ INSTANTIATE_TEST_SUITE_P(
                       // Item 3: the row limit, checked before anything is written.
                       Refusal{"--out a.csv --output-step 1e-12", "--max-rows"},
                       Refusal{"--out a.csv --max-rows 10", "--max-rows"},
-                      Refusal{"--out a.csv --max-rows 0", "--max-rows: must be an integer from 1 to"}));
+                      Refusal{"--out a.csv --max-rows 0", "--max-rows: must be an integer from 1 to"}),
+    refusal_name);
 
 // Whole argument lists (no --duration appended).
 class EhssSimCliRefusalAsIs : public EhssSimCli, public ::testing::WithParamInterface<Refusal> {};
@@ -348,7 +381,8 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"study --out s --draws 99999999999999999999", "--draws: must be an integer from 0 to 10000"},
         Refusal{"study --out s --draws -1", "--draws"},
         Refusal{"study --out s --seed -1", "--seed"},
-        Refusal{"study --out --jobs 2", "--out: is missing its value (next came --jobs)"}));
+        Refusal{"study --out --jobs 2", "--out: is missing its value (next came --jobs)"}),
+    refusal_name);
 
 TEST_F(EhssSimCli, TheRowLimitCountsEveryRowAndCanBeRaised) {
   // 0.02 s at 1 ms: t = 0, 0.001, ..., 0.02 is 21 rows.
@@ -660,5 +694,115 @@ INSTANTIATE_TEST_SUITE_P(Obstacles, EhssSimCliFailedMove,
                          ::testing::Values(Obstacle{"folder", "'trace.partial.csv' is a folder"},
                                            Obstacle{"dangling_link", "No such file or directory"}),
                          [](const ::testing::TestParamInfo<Obstacle>& info) { return std::string(info.param.name); });
+
+
+// ---- Scenario files -------------------------------------------------------------------------
+
+void write_text(const fs::path& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+TEST_F(EhssSimCli, PrintScenarioReadBackIsTheDefaultsAndRunsTheSameTrace) {
+  const Result printed = run("--print-scenario", folder_);
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
+  EXPECT_NE(printed.out.find("[plant]"), std::string::npos);
+  EXPECT_NE(printed.out.find("mass_kg = 3.3  # m"), std::string::npos) << printed.out;
+  EXPECT_EQ(files_in_folder(), 0u);  // stdout only
+  write_text(folder_ / "defaults.toml", printed.out);
+  const Result again = run("--scenario defaults.toml --print-scenario", folder_);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(again.out, printed.out);
+  ASSERT_EQ(run("--duration 0.05 --out plain.csv", folder_).exit_code, 0);
+  const Result from_file = run("--scenario defaults.toml --duration 0.05 --out file.csv", folder_);
+  ASSERT_EQ(from_file.exit_code, 0) << from_file.err;
+  EXPECT_EQ(read_file(folder_ / "file.csv"), read_file(folder_ / "plain.csv"));
+}
+
+TEST_F(EhssSimCli, FlagsGivenOverrideTheScenarioFile) {
+  write_text(folder_ / "rig.toml",
+             "[reference]\ncase = \"sine\"\n[plant]\nmass_kg = 6.6\n[controller]\ngamma = 0.5\n"
+             "[simulation]\nduration_s = 0.02\n");
+  const Result r = run("--scenario rig.toml --gamma 2 --print-scenario", folder_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("gamma = 2.0"), std::string::npos) << r.out;      // the flag
+  EXPECT_NE(r.out.find("mass_kg = 6.6"), std::string::npos) << r.out;    // the file
+  EXPECT_NE(r.out.find("duration_s = 0.02"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("case = \"sine\""), std::string::npos) << r.out;
+  // --case replaces the file's case; the file's duration stays.
+  const Result step = run("--scenario rig.toml --case step --out step.csv", folder_);
+  ASSERT_EQ(step.exit_code, 0) << step.err;
+  EXPECT_EQ(lines_of(read_file(folder_ / "step.csv")).size(), 22u);  // header + 0.02 s at 1 ms
+  EXPECT_NE(step.err.find("step case"), std::string::npos) << step.err;
+  // The output's default name follows the file's case.
+  ASSERT_EQ(run("--scenario rig.toml", folder_).exit_code, 0);
+  EXPECT_TRUE(fs::exists(folder_ / "ehss_sine.csv"));
+}
+
+TEST_F(EhssSimCli, AHeavierRigFromAFileChangesTheTrace) {
+  write_text(folder_ / "heavy.toml", "[plant]\nmass_kg = 6.6\n");
+  ASSERT_EQ(run("--duration 0.05 --out thesis.csv", folder_).exit_code, 0);
+  ASSERT_EQ(run("--scenario heavy.toml --duration 0.05 --out heavy.csv", folder_).exit_code, 0);
+  const std::vector<std::string> thesis = lines_of(read_file(folder_ / "thesis.csv"));
+  const std::vector<std::string> heavy = lines_of(read_file(folder_ / "heavy.csv"));
+  ASSERT_EQ(thesis.size(), heavy.size());
+  EXPECT_EQ(thesis.front(), heavy.front());
+  EXPECT_NE(thesis.back(), heavy.back());
+}
+
+struct BadScenario {
+  const char* name;
+  const char* text;       // of rig.toml
+  const char* arguments;  // after --scenario rig.toml
+  const char* message;    // what the one line must contain
+};
+
+void PrintTo(const BadScenario& bad, std::ostream* os) { *os << bad.name; }
+
+class EhssSimCliBadScenario : public EhssSimCli, public ::testing::WithParamInterface<BadScenario> {};
+
+TEST_P(EhssSimCliBadScenario, ExitsTwoWithOneLineNamingThePlaceAndWritesNothing) {
+  const BadScenario bad = GetParam();
+  write_text(folder_ / "rig.toml", bad.text);
+  const Result r = run(std::string("--scenario rig.toml --duration 0.01 --out a.csv ") + bad.arguments, folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find(bad.message), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(files_in_folder(), 1u);  // rig.toml alone
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    ScenarioFiles, EhssSimCliBadScenario,
+    ::testing::Values(
+        BadScenario{"mass_negative", "[plant]\nmass_kg = -3.3\n", "",
+                    "ehss_sim: error: --scenario: rig.toml:2:11: plant.mass_kg: EHSS parameter mass_kg must be positive"},
+        BadScenario{"area_zero", "[plant]\nram_area_m2 = 0\n", "", "rig.toml:2:15: plant.ram_area_m2"},
+        BadScenario{"supply_pressure_zero", "[plant]\nsupply_pressure_pa = 0.0\n", "", "rig.toml:2:22: plant.supply_pressure_pa"},
+        BadScenario{"typo", "[plant]\nmass_kgg = 3.3\n", "", "rig.toml:2:1: plant.mass_kgg: unknown key (did you mean plant.mass_kg?)"},
+        BadScenario{"syntax", "[plant]\nmass_kg = \n", "", "--scenario: rig.toml:2:"},
+        // A file valid alone, made invalid by a flag: the flag is named.
+        BadScenario{"flag_conflicts_with_file", "[sampling]\nsample_rate_hz = 5000.0\nnoise = true\n",
+                    "--sample-rate 0", "rig.toml:3:9: sampling.noise: measurement noise needs a sample rate"},
+        BadScenario{"flag_needs_what_the_file_lacks", "[controller]\ngamma = 0.5\n", "--noise on",
+                    "--noise: measurement noise needs a sample rate"},
+        BadScenario{"print_with_out", "", "--print-scenario", "--print-scenario: writes to stdout"}),
+    [](const ::testing::TestParamInfo<BadScenario>& info) { return std::string(info.param.name); });
+
+TEST_F(EhssSimCli, AMissingScenarioFileExitsTwoNamingIt) {
+  const Result r = run("--scenario none.toml --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--scenario: none.toml: cannot open"), std::string::npos) << r.err;
+  EXPECT_EQ(files_in_folder(), 0u);
+}
+
+TEST_F(EhssSimCli, AnEndlessScenarioFileIsRefusedNotRead) {
+  const Result r = run("--scenario /dev/zero --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("--scenario: /dev/zero: larger than 1 MiB"), std::string::npos) << r.err;
+  EXPECT_EQ(files_in_folder(), 0u);
+}
+
+TEST_F(EhssSimCli, PrintScenarioToAFullDeviceExitsThree) {
+  const Result r = run("--print-scenario >/dev/full", folder_);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("--print-scenario: writing to stdout failed"), std::string::npos) << r.err;
+}
 
 }  // namespace

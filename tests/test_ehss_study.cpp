@@ -105,8 +105,11 @@ TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
   // first two draws, the robust design continuous, and the robust design and PID at 5 kHz with
   // noise.
   EXPECT_EQ(runs.size(), 4u * 2u * 3u + 2u * 2u * 3u);
-  for (const StudyRun& run : runs)
-    if (run.design == "robust") EXPECT_LT(run.draw, 2) << run.name;
+  for (const StudyRun& run : runs) {
+    if (run.design == "robust") {
+      EXPECT_LT(run.draw, 2) << run.name;
+    }
+  }
   for (const StudyRun& sampled : runs) {
     if (!sampled.scenario.sampling.sampled()) continue;
     EXPECT_LT(sampled.draw, 2);
