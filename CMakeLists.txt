@@ -31,6 +31,8 @@ target_include_directories(backstep INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(backstep INTERFACE cxx_std_17)
 target_link_libraries(backstep INTERFACE Eigen3::Eigen)
+# backstep_generate_controller(): the closed-form controller of a plant, generated at build time.
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepGenerateController.cmake)
 
 # ---- backstep::sim: closed-loop simulation on SUNDIALS CVODE (header-only, optional) ----
 find_package(SUNDIALS CONFIG QUIET)
@@ -72,6 +74,7 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersi
   COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersion.cmake
+              ${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepGenerateController.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
 
 # ---- project-internal builds ----

@@ -38,6 +38,26 @@ if(TARGET ehss_sim)
   add_dependencies(test_ehss_sim_cli ehss_sim)
 endif()
 
+# Generated closed-form controllers of the test plants, against the dual path (the chain's
+# n = 7 and 8 are generated in the benchmark build).
+backstep_add_test(test_generated_controller)
+set(test_plants ${CMAKE_CURRENT_SOURCE_DIR}/test_plants.hpp)
+foreach(order 2 3 4 5 6)
+  backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+    CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
+endforeach()
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS "backstep::test::ParametricChain<4>" NAME Chain4FullGammaLaw GAMMA full)
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS backstep::test::ThesisExample NAME ThesisExampleLaw GAMMA full)
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS backstep::test::EhssShaped NAME EhssShapedLaw GAMMA full)
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS backstep::test::FourthOrderUnknown NAME FourthOrderUnknownLaw GAMMA full)
+backstep_generate_controller(TARGET test_generated_controller
+  PLANT ${CMAKE_CURRENT_SOURCE_DIR}/guarded_plant.hpp CLASS backstep::test::GuardedPlant
+  NAME GuardedPlantLaw)
+
 # Plant descriptions the library must reject at compile time: the same source compiles with a
 # valid coefficient_sign and fails, with the static_assert's message, with {0, 2}.
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")

@@ -1,0 +1,249 @@
+// The generated closed-form controllers (backstep_generate_controller, tests/CMakeLists.txt)
+// against the dual-number path, TuningFunctionController, on the same plant description: every
+// output within 1e-12 of the dual path's relative to max(1, |value|), at 1000 random states,
+// estimates, times and (per test) random gains. And the controller class's refusals.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "backstep/codegen/generated_controller.hpp"
+#include "backstep/reference.hpp"
+#include "backstep/sim/sampled_controller.hpp"
+#include "backstep/tuning_controller.hpp"
+#include "test_plants.hpp"
+
+#include "Chain2Law.hpp"
+#include "Chain3Law.hpp"
+#include "Chain4FullGammaLaw.hpp"
+#include "Chain4Law.hpp"
+#include "Chain5Law.hpp"
+#include "Chain6Law.hpp"
+#include "EhssShapedLaw.hpp"
+#include "FourthOrderUnknownLaw.hpp"
+#include "GuardedPlantLaw.hpp"
+#include "ThesisExampleLaw.hpp"
+#include "guarded_plant.hpp"
+
+namespace backstep {
+namespace {
+
+constexpr int kSamples = 1000;
+constexpr double kTolerance = 1e-12;
+// From n = 5 on, the law's terms cancel so far that 1e-12 is its own rounding: at n = 5 (these
+// samples) the dual path differs from an 80-bit evaluation of the generated law by up to
+// 1.2e-12 and the 64-bit generated law by 2.4e-12 (docs/generated-controller.md).
+constexpr double kLongChainTolerance = 4e-12;
+
+template <int q>
+Eigen::Matrix<double, q, q> random_spd(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::Matrix<double, q, q> A;
+  for (int i = 0; i < q; ++i)
+    for (int j = 0; j < q; ++j) A(i, j) = u(rng);
+  Eigen::Matrix<double, q, q> spd = A * A.transpose() / q + 0.3 * Eigen::Matrix<double, q, q>::Identity();
+  return (spd + spd.transpose()) / 2.0;  // exactly symmetric
+}
+
+// Random valid gains: c_i in [0.5, 2], γ_k in [0.5, 2], Γ random SPD (full) or positive diagonal.
+template <class Controller>
+typename Controller::Gains random_gains(std::mt19937_64& rng, bool full_gamma) {
+  std::uniform_real_distribution<double> gain(0.5, 2.0);
+  typename Controller::Gains g;
+  for (int i = 0; i < Controller::n; ++i) g.c(i) = gain(rng);
+  if (full_gamma) {
+    g.Gamma = random_spd<Controller::q>(rng);
+  } else {
+    g.Gamma.setZero();
+    for (int j = 0; j < Controller::q; ++j) g.Gamma(j, j) = gain(rng);
+  }
+  for (int k = 0; k < Controller::r; ++k) g.gamma(k) = gain(rng);
+  return g;
+}
+
+// Worst |generated - dual| / max(1, |dual|) over every output at kSamples random points.
+template <class Law, class Plant, class Reference>
+double worst_difference(const Plant& plant, const Reference& reference, bool full_gamma, unsigned seed,
+                        double state_scale = 1.0) {
+  using Dual = TuningFunctionController<Plant, Reference>;
+  using Generated = codegen::GeneratedController<Law, Plant, Reference>;
+  std::mt19937_64 rng(seed);
+  const auto gains = random_gains<Dual>(rng, full_gamma);
+  const Dual dual(plant, reference, gains);
+  const Generated generated(plant, reference, gains);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_real_distribution<double> magnitude(0.5, 1.5);
+  std::uniform_real_distribution<double> time(0.0, 5.0);
+  double worst = 0.0;
+  auto compare = [&worst](double g, double d) {
+    EXPECT_TRUE(std::isfinite(g));
+    worst = std::max(worst, std::abs(g - d) / std::max(1.0, std::abs(d)));
+  };
+  for (int sample = 0; sample < kSamples; ++sample) {
+    typename Dual::StateVector x;
+    for (int i = 0; i < Dual::n; ++i) x(i) = state_scale * u(rng);
+    typename Dual::ThetaVector theta_hat;
+    for (int j = 0; j < Dual::q; ++j) theta_hat(j) = u(rng);
+    // Estimates of b_k (the entries of Θ beyond θ) and ϱ_k keep the known sign.
+    using Structure = StrictFeedbackStructure<Plant>;
+    typename Dual::RhoVector rho_hat;
+    for (int i = 0; i < Dual::n; ++i) {
+      if (Structure::kRhoIndex[i] >= 0) rho_hat(Structure::kRhoIndex[i]) = Plant::coefficient_sign[i] * magnitude(rng);
+      if (Structure::kBIndex[i] >= 0) theta_hat(Structure::kBIndex[i]) = Plant::coefficient_sign[i] * magnitude(rng);
+    }
+    const double t = time(rng);
+    const auto d = dual.evaluate(x, theta_hat, rho_hat, t);
+    const auto g = generated.evaluate(x, theta_hat, rho_hat, t);
+    compare(g.u, d.u);
+    for (int j = 0; j < Dual::q; ++j) compare(g.theta_hat_dot(j), d.theta_hat_dot(j));
+    for (int k = 0; k < Dual::r; ++k) compare(g.rho_hat_dot(k), d.rho_hat_dot(k));
+    for (int i = 0; i < Dual::n; ++i) compare(g.z(i), d.z(i));
+  }
+  return worst;
+}
+
+void record(const char* name, double worst) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", worst);
+  ::testing::Test::RecordProperty(name, text);
+}
+
+const SineReference kSine{1.0, 1.3, 0.2, 0.1};
+
+TEST(GeneratedController, EqualsTheDualPathOnTheParametricChains) {
+  const double worst[] = {
+      worst_difference<backstep_generated::Chain2Law>(test::ParametricChain<2>{}, kSine, false, 2),
+      worst_difference<backstep_generated::Chain3Law>(test::ParametricChain<3>{}, kSine, false, 3),
+      worst_difference<backstep_generated::Chain4Law>(test::ParametricChain<4>{}, kSine, false, 4),
+      worst_difference<backstep_generated::Chain5Law>(test::ParametricChain<5>{}, kSine, false, 5),
+      worst_difference<backstep_generated::Chain6Law>(test::ParametricChain<6>{}, kSine, false, 6)};
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_LE(worst[k], k + 2 >= 5 ? kLongChainTolerance : kTolerance) << "chain n = " << k + 2;
+    record(("worst_relative_difference_n" + std::to_string(k + 2)).c_str(), worst[k]);
+  }
+}
+
+TEST(GeneratedController, EqualsTheDualPathOnAChainWithFullGamma) {
+  const double worst =
+      worst_difference<backstep_generated::Chain4FullGammaLaw>(test::ParametricChain<4>{}, kSine, true, 40);
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+TEST(GeneratedController, EqualsTheDualPathOnExample266) {
+  const double worst =
+      worst_difference<backstep_generated::ThesisExampleLaw>(test::ThesisExample{}, kSine, true, 266);
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+// Unknown b3, b5 (positive), β3 = √(Ps − k x3), full Γ.
+TEST(GeneratedController, EqualsTheDualPathOnTheEhssShapedPlant) {
+  const double worst =
+      worst_difference<backstep_generated::EhssShapedLaw>(test::EhssShaped{}, kSine, true, 5);
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+// Unknown b1 (+), b2 (−), b4 (+), state-dependent β and φ everywhere, full Γ.
+TEST(GeneratedController, EqualsTheDualPathOnTheFourthOrderPlantWithUnknownSigns) {
+  const double worst = worst_difference<backstep_generated::FourthOrderUnknownLaw>(
+      test::FourthOrderUnknown{}, kSine, true, 44);
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+TEST(GeneratedController, EqualsTheDualPathOnAPlantThatBranches) {
+  // Traced at x = 0, where x0 + 1 > 0: the states sampled keep to that branch.
+  const double worst = worst_difference<backstep_generated::GuardedPlantLaw>(test::GuardedPlant{}, kSine,
+                                                                             false, 9, 0.9);
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+template <class Law, class Plant>
+codegen::GeneratedController<Law, Plant, SineReference> make(const Plant& plant,
+    const typename TuningFunctionController<Plant, SineReference>::Gains& gains) {
+  return codegen::GeneratedController<Law, Plant, SineReference>(plant, kSine, gains);
+}
+
+TuningFunctionController<test::EhssShaped, SineReference>::Gains valid_ehss_gains() {
+  TuningFunctionController<test::EhssShaped, SineReference>::Gains gains;
+  gains.c.setOnes();
+  gains.Gamma.setIdentity();
+  gains.gamma.setOnes();
+  return gains;
+}
+
+TEST(GeneratedController, RefusesAPlantWithOtherConstants) {
+  test::EhssShaped other;
+  other.supply = 5.0;  // the law folded in supply = 4
+  try {
+    make<backstep_generated::EhssShapedLaw>(other, valid_ehss_gains());
+    FAIL() << "accepted a plant the law was not generated for";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("beta_2"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(make<backstep_generated::EhssShapedLaw>(test::EhssShaped{}, valid_ehss_gains()));
+}
+
+TEST(GeneratedController, RefusesWhatOnlyTheGenericControllerImplements) {
+  auto gains = valid_ehss_gains();
+  gains.kappa_w(2) = 0.1;
+  EXPECT_THROW(make<backstep_generated::EhssShapedLaw>(test::EhssShaped{}, gains), std::invalid_argument);
+  gains = valid_ehss_gains();
+  gains.bounds.rho_min(0) = 0.1;
+  gains.bounds.rho_max(0) = 10.0;
+  EXPECT_THROW(make<backstep_generated::EhssShapedLaw>(test::EhssShaped{}, gains), std::invalid_argument);
+  gains = valid_ehss_gains();
+  gains.c(1) = 0.0;  // as TuningFunctionController refuses it
+  EXPECT_THROW(make<backstep_generated::EhssShapedLaw>(test::EhssShaped{}, gains), std::invalid_argument);
+  // A law generated for a diagonal Γ refuses a full one; a full-Γ law takes both.
+  TuningFunctionController<test::ParametricChain<4>, SineReference>::Gains chain;
+  chain.c.setOnes();
+  chain.Gamma.setIdentity();
+  chain.Gamma(0, 1) = chain.Gamma(1, 0) = 0.2;
+  EXPECT_THROW(make<backstep_generated::Chain4Law>(test::ParametricChain<4>{}, chain), std::invalid_argument);
+  EXPECT_NO_THROW(make<backstep_generated::Chain4FullGammaLaw>(test::ParametricChain<4>{}, chain));
+}
+
+TEST(GeneratedController, ReportsLeavingTheTracedBranchInsteadOfAWrongValue) {
+  TuningFunctionController<test::GuardedPlant, SineReference>::Gains gains;
+  gains.c.setOnes();
+  gains.Gamma.setIdentity();
+  const auto controller = make<backstep_generated::GuardedPlantLaw>(test::GuardedPlant{}, gains);
+  const Eigen::Vector3d inside(-0.5, 0.0, 0.0), outside(-1.5, 0.0, 0.0);
+  const Eigen::Vector2d theta_hat(0.1, 0.2);
+  EXPECT_NO_THROW(controller.evaluate(inside, theta_hat, {}, 0.0));
+  try {
+    controller.evaluate(outside, theta_hat, {}, 0.0);
+    FAIL() << "evaluated outside the traced branch";
+  } catch (const std::domain_error& e) {
+    EXPECT_NE(std::string(e.what()).find("guard 1"), std::string::npos) << e.what();
+  }
+}
+
+// The sampled-data loop takes the generated controller as it takes the generic one.
+TEST(GeneratedController, RunsInTheSampledLoopLikeTheDualPath) {
+  using Plant = test::ParametricChain<3>;
+  TuningFunctionController<Plant, SineReference>::Gains gains;
+  gains.c.setConstant(2.0);
+  gains.Gamma.setIdentity();
+  using Dual = TuningFunctionController<Plant, SineReference>;
+  using Generated = codegen::GeneratedController<backstep_generated::Chain3Law, Plant, SineReference>;
+  sim::SampledTuningController<Dual> a(Dual(Plant{}, kSine, gains), Eigen::Vector3d::Zero(), {}, 1e-3);
+  sim::SampledTuningController<Generated> b(Generated(Plant{}, kSine, gains), Eigen::Vector3d::Zero(), {}, 1e-3);
+  const Eigen::Vector3d x(0.1, -0.2, 0.3);
+  for (int k = 0; k < 100; ++k) {
+    const double t = 1e-3 * k;
+    const double ua = a.sample(t, x), ub = b.sample(t, x);
+    ASSERT_NEAR(ub, ua, 1e-12 * std::max(1.0, std::abs(ua))) << "sample " << k;
+  }
+  EXPECT_LE((a.theta_hat() - b.theta_hat()).norm(), 1e-12);
+}
+
+}  // namespace
+}  // namespace backstep
