@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "backstep/codegen/generated_controller.hpp"
+#include "backstep/ehss/fast_controller.hpp"
 #include "backstep/reference.hpp"
 #include "backstep/sim/sampled_controller.hpp"
 #include "backstep/tuning_controller.hpp"
@@ -162,6 +163,60 @@ TEST(GeneratedController, EqualsTheDualPathOnAPlantThatBranches) {
                                                                              false, 9, 0.9);
   EXPECT_LE(worst, kTolerance);
   record("worst_relative_difference", worst);
+}
+
+// The EHSS model with its committed law (ehss/detail/tuning_law_generated.hpp), at per-unit
+// states of the model's range, unit-scale gains and the sine reference of the model's units.
+TEST(GeneratedController, EqualsTheDualPathOnTheEhssModel) {
+  const ehss::ControllerModel model;
+  std::mt19937_64 rng(14);
+  using Dual = TuningFunctionController<ehss::ControllerModel, AnyReference>;
+  using Generated = ehss::FastController::Generated;
+  const AnyReference reference(SineReference{1.0, 1.0, 0.0, 0.0});
+  const auto gains = random_gains<Dual>(rng, false);
+  const Dual dual(model, reference, gains);
+  const Generated generated(model, reference, gains);
+  const auto nominal = model.nominal_parameters();
+  std::uniform_real_distribution<double> u(-1.0, 1.0), time(0.0, 5.0);
+  double worst = 0.0;
+  auto compare = [&worst](double g, double d) { worst = std::max(worst, std::abs(g - d) / std::max(1.0, std::abs(d))); };
+  for (int sample = 0; sample < kSamples; ++sample) {
+    ehss::ControllerModel::State x;
+    x << u(rng), 0.1 * u(rng), 0.3 * u(rng), u(rng), u(rng);
+    auto theta_hat = nominal.extended_theta();
+    for (int j = 0; j < 8; ++j) theta_hat(j) *= 1.0 + 0.3 * u(rng);
+    auto rho_hat = nominal.rho();
+    for (int k = 0; k < 3; ++k) rho_hat(k) *= 1.0 + 0.3 * u(rng);
+    const double t = time(rng);
+    const auto d = dual.evaluate(x, theta_hat, rho_hat, t);
+    const auto g = generated.evaluate(x, theta_hat, rho_hat, t);
+    compare(g.u, d.u);
+    for (int j = 0; j < 8; ++j) compare(g.theta_hat_dot(j), d.theta_hat_dot(j));
+    for (int k = 0; k < 3; ++k) compare(g.rho_hat_dot(k), d.rho_hat_dot(k));
+    for (int i = 0; i < 5; ++i) compare(g.z(i), d.z(i));
+  }
+  EXPECT_LE(worst, kTolerance);
+  record("worst_relative_difference", worst);
+}
+
+// A model with other nominal parameters than the law's: FastController runs the dual path.
+TEST(GeneratedController, EhssFastControllerFallsBackToTheDualPathForAnotherModel) {
+  ehss::PhysicalParameters other = ehss::PhysicalParameters::thesis_table_4_2().nominal();
+  other.mass_kg *= 1.5;
+  const ehss::ControllerModel model(other, ehss::Scaling{});
+  ehss::FastController::Gains gains;
+  gains.c.setConstant(10.0);
+  gains.Gamma.setIdentity();
+  gains.gamma.setOnes();
+  const AnyReference reference(SineReference{1.0, 1.0, 0.0, 0.0});
+  const ehss::FastController fast(model, reference, gains);
+  EXPECT_FALSE(fast.uses_generated_law());
+  EXPECT_TRUE(ehss::FastController(ehss::ControllerModel{}, reference, gains).uses_generated_law());
+  const TuningFunctionController<ehss::ControllerModel, AnyReference> dual(model, reference, gains);
+  const ehss::ControllerModel::State x(0.1, 0.01, 0.02, -0.1, 0.2);
+  const auto nominal = model.nominal_parameters();
+  EXPECT_EQ(fast.evaluate(x, nominal.extended_theta(), nominal.rho(), 0.3).u,
+            dual.evaluate(x, nominal.extended_theta(), nominal.rho(), 0.3).u);
 }
 
 template <class Law, class Plant>

@@ -117,6 +117,8 @@ class Graph {
   }
   const std::vector<Guard>& guards() const { return guards_; }
   void add_guard(int id, bool strict, std::string description) {
+    for (const Guard& guard : guards_)
+      if (guard.node == id && guard.strict == strict) return;  // the same comparison again
     guards_.push_back(Guard{id, strict, std::move(description)});
   }
 
