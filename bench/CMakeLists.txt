@@ -33,13 +33,26 @@ if(backstep_have_casadi_peer)
   add_custom_command(
     OUTPUT ${peer_dir}/ehss_casadi_peer.c ${peer_dir}/ehss_casadi_peer.h
     COMMAND "${casadi_python}" ${peer_generator} --out-dir ${peer_dir}
-    DEPENDS ${peer_generator} ${PROJECT_SOURCE_DIR}/tools/ehss_law.py
+    DEPENDS ${peer_generator} ${CMAKE_CURRENT_SOURCE_DIR}/peer/casadi_tuning_law.py
     COMMENT "Generating the CasADi peer of the EHSS controller and closed loop"
     VERBATIM)
   # Generated C: no project warnings; the same optimization as the benchmark.
   add_library(backstep_casadi_peer STATIC ${peer_dir}/ehss_casadi_peer.c)
   target_include_directories(backstep_casadi_peer PUBLIC ${peer_dir})
   target_compile_options(backstep_casadi_peer PRIVATE -O3 -march=native)
+  # The chain benchmark's peers, one per order (n = 8: ~24k instructions, ~16 s at -O3).
+  set(chain_peer_generator ${CMAKE_CURRENT_SOURCE_DIR}/peer/generate_casadi_chain_peer.py)
+  set(chain_peer_sources)
+  foreach(order RANGE 2 8)
+    add_custom_command(
+      OUTPUT ${peer_dir}/chain${order}_casadi_peer.c ${peer_dir}/chain${order}_casadi_peer.h
+      COMMAND "${casadi_python}" ${chain_peer_generator} --order ${order} --out-dir ${peer_dir}
+      DEPENDS ${chain_peer_generator} ${CMAKE_CURRENT_SOURCE_DIR}/peer/casadi_tuning_law.py
+      COMMENT "Generating the CasADi peer of the order-${order} chain controller"
+      VERBATIM)
+    list(APPEND chain_peer_sources ${peer_dir}/chain${order}_casadi_peer.c)
+  endforeach()
+  target_sources(backstep_casadi_peer PRIVATE ${chain_peer_sources})
   message(STATUS "backstep: CasADi found (${casadi_python}), benchmarks include the CasADi peer")
 else()
   message(STATUS "backstep: CasADi not importable by python3, the CasADi peer benchmarks will "
@@ -69,6 +82,12 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
 endif()
 target_compile_definitions(backstep_bench PRIVATE
   BACKSTEP_HAVE_CASADI_PEER=${backstep_have_casadi_peer})
+# The chain's generated controllers, n = 2..8 (tests/ check n = 2..6 against the dual path,
+# test_generated_chain_long n = 7, 8).
+foreach(order RANGE 2 8)
+  backstep_generate_controller(TARGET backstep_bench PLANT ${PROJECT_SOURCE_DIR}/tests/test_plants.hpp
+    CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
+endforeach()
 if(backstep_have_casadi_peer)
   target_link_libraries(backstep_bench PRIVATE backstep_casadi_peer)
 endif()
@@ -82,4 +101,20 @@ if(backstep_have_casadi_peer AND BACKSTEP_BUILD_TESTS)
   target_link_libraries(test_casadi_peer PRIVATE
     backstep::ehss_simulation backstep_casadi_peer backstep_warnings GTest::gtest_main)
   gtest_discover_tests(test_casadi_peer DISCOVERY_TIMEOUT 60)
+endif()
+
+# The generated chain controllers of n = 7, 8 against the dual path (n = 2..6: tests/).
+if(BACKSTEP_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_executable(test_generated_chain_long test_generated_chain_long.cpp)
+  target_include_directories(test_generated_chain_long PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(test_generated_chain_long PRIVATE
+    backstep::backstep Threads::Threads backstep_warnings GTest::gtest_main)
+  foreach(order 7 8)
+    backstep_generate_controller(TARGET test_generated_chain_long
+      PLANT ${PROJECT_SOURCE_DIR}/tests/test_plants.hpp
+      CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
+  endforeach()
+  gtest_discover_tests(test_generated_chain_long DISCOVERY_TIMEOUT 60)
 endif()

@@ -19,8 +19,8 @@ inline constexpr int kClosedLoopStates = 17;
 // Sizes of arrays that may be empty (C++ has no zero-length arrays).
 constexpr long long at_least_one(long long size) { return size > 0 ? size : 1; }
 
-/// The generated law. Arguments: the inputs of tools/ehss_law.py, in the layout of the C++ fast
-/// path (ehss::detail::tuning_law_constants takes c, Γ, γ, ω0, kb; tuning_law_generated the rest).
+/// The generated law. Arguments: those of the C++ fast path's law (ehss::detail::TuningLaw::
+/// evaluate: x, Θ̂, ϱ̂, y_r.., c, diagonal of Γ, γ), plus ω0 and kb, which the C++ law folds in.
 inline void tuning_law(const double* x, const double* theta_hat, const double* rho_hat,
                        const double* yr, const double* c, const double* Gamma,
                        const double* gamma, double w0, double kb, double* u,

@@ -40,6 +40,7 @@ endif()
 
 # Generated closed-form controllers of the test plants, against the dual path (the chain's
 # n = 7 and 8 are generated in the benchmark build).
+backstep_add_test(test_codegen_expression)
 backstep_add_test(test_generated_controller)
 set(test_plants ${CMAKE_CURRENT_SOURCE_DIR}/test_plants.hpp)
 foreach(order 2 3 4 5 6)

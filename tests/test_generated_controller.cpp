@@ -33,11 +33,9 @@ namespace backstep {
 namespace {
 
 constexpr int kSamples = 1000;
+// The bound. From n = 5 on the chain's law cancels so far that this is close to its
+// own rounding (docs/generated-controller.md): n = 6 comes to 8e-13 here.
 constexpr double kTolerance = 1e-12;
-// From n = 5 on, the law's terms cancel so far that 1e-12 is its own rounding: at n = 5 (these
-// samples) the dual path differs from an 80-bit evaluation of the generated law by up to
-// 1.2e-12 and the 64-bit generated law by 2.4e-12 (docs/generated-controller.md).
-constexpr double kLongChainTolerance = 4e-12;
 
 template <int q>
 Eigen::Matrix<double, q, q> random_spd(std::mt19937_64& rng) {
@@ -122,7 +120,7 @@ TEST(GeneratedController, EqualsTheDualPathOnTheParametricChains) {
       worst_difference<backstep_generated::Chain5Law>(test::ParametricChain<5>{}, kSine, false, 5),
       worst_difference<backstep_generated::Chain6Law>(test::ParametricChain<6>{}, kSine, false, 6)};
   for (int k = 0; k < 5; ++k) {
-    EXPECT_LE(worst[k], k + 2 >= 5 ? kLongChainTolerance : kTolerance) << "chain n = " << k + 2;
+    EXPECT_LE(worst[k], kTolerance) << "chain n = " << k + 2;
     record(("worst_relative_difference_n" + std::to_string(k + 2)).c_str(), worst[k]);
   }
 }

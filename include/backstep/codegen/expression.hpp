@@ -122,22 +122,12 @@ class Graph {
     guards_.push_back(Guard{id, strict, std::move(description)});
   }
 
-  /// d node / d v for one differentiation variable v, given the derivatives of the inputs
-  /// along v (seeds: input node id → derivative node id; inputs not listed have derivative 0).
-  /// Derivatives are cached per variable, so differentiating many nodes of one graph along the
-  /// same variable costs each node once.
-  class Derivative {
-   public:
-    Derivative(Graph& graph, std::unordered_map<int, int> seeds)
-        : graph_(graph), seeds_(std::move(seeds)) {}
-    int operator()(int root);
+  /// ∂node/∂a and ∂node/∂b of operation node `id` (kZero for b of a unary operation).
+  std::pair<int, int> local_partials(int id);
 
-   private:
-    int rule(int id);
-    Graph& graph_;
-    std::unordered_map<int, int> seeds_;
-    std::vector<int> cache_;  // -1: not yet computed
-  };
+  /// ∂root/∂w for each node w in `wrt` (typically inputs), by one reverse sweep over the nodes
+  /// root depends on: adjoints are nodes of this graph, shared and folded like the rest.
+  std::vector<int> gradient(int root, const std::vector<int>& wrt);
 
  private:
   struct Key {
@@ -297,93 +287,82 @@ inline int Graph::binary(Op op, int a, int b) {
   return make(op, a, b);
 }
 
-inline int Graph::Derivative::operator()(int root) {
-  if (cache_.size() < graph_.size()) cache_.resize(graph_.size(), -1);
-  if (cache_[static_cast<std::size_t>(root)] >= 0) return cache_[static_cast<std::size_t>(root)];
-  // Post-order without recursion (the DAGs are deep: a sum of n terms is a chain of n nodes).
-  std::vector<int> stack{root};
-  while (!stack.empty()) {
-    const int id = stack.back();
-    if (cache_[static_cast<std::size_t>(id)] >= 0) {
-      stack.pop_back();
-      continue;
-    }
-    const Node node = graph_.node(id);
-    bool ready = true;
-    for (int child : {node.a, node.b}) {
-      if (child >= 0 && cache_[static_cast<std::size_t>(child)] < 0) {
-        stack.push_back(child);
-        ready = false;
-      }
-    }
-    if (!ready) continue;
-    stack.pop_back();
-    const int d = rule(id);
-    if (cache_.size() < graph_.size()) cache_.resize(graph_.size(), -1);
-    cache_[static_cast<std::size_t>(id)] = d;
-  }
-  return cache_[static_cast<std::size_t>(root)];
-}
-
-inline int Graph::Derivative::rule(int id) {
-  Graph& g = graph_;
-  const Node node = g.node(id);
-  if (node.op == Op::constant) return kZero;
-  if (node.op == Op::input) {
-    auto it = seeds_.find(id);
-    return it == seeds_.end() ? kZero : it->second;
-  }
+inline std::pair<int, int> Graph::local_partials(int id) {
+  const Node node = this->node(id);
   const int a = node.a, b = node.b;
-  const int da = cache_[static_cast<std::size_t>(a)];
-  const int db = b >= 0 ? cache_[static_cast<std::size_t>(b)] : kZero;
-  if (da == kZero && db == kZero) return kZero;
-  auto add = [&](int x, int y) { return g.binary(Op::add, x, y); };
-  auto sub = [&](int x, int y) { return g.binary(Op::sub, x, y); };
-  auto mul = [&](int x, int y) { return g.binary(Op::mul, x, y); };
-  auto div = [&](int x, int y) { return g.binary(Op::div, x, y); };
-  auto un = [&](Op op, int x) { return g.unary(op, x); };
-  auto c = [&](double v) { return g.constant(v); };
+  auto add = [&](int x, int y) { return binary(Op::add, x, y); };
+  auto sub = [&](int x, int y) { return binary(Op::sub, x, y); };
+  auto mul = [&](int x, int y) { return binary(Op::mul, x, y); };
+  auto div = [&](int x, int y) { return binary(Op::div, x, y); };
+  auto un = [&](Op op, int x) { return unary(op, x); };
+  auto c = [&](double v) { return constant(v); };
   switch (node.op) {
-    case Op::add: return add(da, db);
-    case Op::sub: return sub(da, db);
-    case Op::mul: return add(mul(da, b), mul(a, db));
-    case Op::div: return div(sub(da, mul(id, db)), b);  // (da - (a/b) db) / b
-    case Op::neg: return un(Op::neg, da);
-    case Op::sqrt: return div(da, mul(c(2.0), id));
-    case Op::cbrt: return div(da, mul(c(3.0), mul(id, id)));
-    case Op::exp: return mul(da, id);
-    case Op::expm1: return mul(da, add(id, kOne));
-    case Op::log: return div(da, a);
-    case Op::log1p: return div(da, add(a, kOne));
-    case Op::log2: return div(da, mul(a, c(0.69314718055994530942)));
-    case Op::log10: return div(da, mul(a, c(2.30258509299404568402)));
-    case Op::sin: return mul(da, un(Op::cos, a));
-    case Op::cos: return un(Op::neg, mul(da, un(Op::sin, a)));
-    case Op::tan: return mul(da, add(kOne, mul(id, id)));
-    case Op::asin: return div(da, un(Op::sqrt, sub(kOne, mul(a, a))));
-    case Op::acos: return un(Op::neg, div(da, un(Op::sqrt, sub(kOne, mul(a, a)))));
-    case Op::atan: return div(da, add(kOne, mul(a, a)));
-    case Op::sinh: return mul(da, un(Op::cosh, a));
-    case Op::cosh: return mul(da, un(Op::sinh, a));
-    case Op::tanh: return mul(da, sub(kOne, mul(id, id)));
-    case Op::erf: return mul(da, mul(c(1.12837916709551257390), un(Op::exp, un(Op::neg, mul(a, a)))));
-    case Op::abs: return mul(da, un(Op::unit_sign, a));
-    case Op::unit_sign: return kZero;
+    case Op::add: return {kOne, kOne};
+    case Op::sub: return {kOne, c(-1.0)};
+    case Op::mul: return {b, a};
+    case Op::div: return {div(kOne, b), un(Op::neg, div(id, b))};
+    case Op::neg: return {c(-1.0), kZero};
+    case Op::sqrt: return {div(c(0.5), id), kZero};
+    case Op::cbrt: return {div(kOne, mul(c(3.0), mul(id, id))), kZero};
+    case Op::exp: return {id, kZero};
+    case Op::expm1: return {add(id, kOne), kZero};
+    case Op::log: return {div(kOne, a), kZero};
+    case Op::log1p: return {div(kOne, add(a, kOne)), kZero};
+    case Op::log2: return {div(kOne, mul(a, c(0.69314718055994530942))), kZero};
+    case Op::log10: return {div(kOne, mul(a, c(2.30258509299404568402))), kZero};
+    case Op::sin: return {un(Op::cos, a), kZero};
+    case Op::cos: return {un(Op::neg, un(Op::sin, a)), kZero};
+    case Op::tan: return {add(kOne, mul(id, id)), kZero};
+    case Op::asin: return {div(kOne, un(Op::sqrt, sub(kOne, mul(a, a)))), kZero};
+    case Op::acos: return {un(Op::neg, div(kOne, un(Op::sqrt, sub(kOne, mul(a, a))))), kZero};
+    case Op::atan: return {div(kOne, add(kOne, mul(a, a))), kZero};
+    case Op::sinh: return {un(Op::cosh, a), kZero};
+    case Op::cosh: return {un(Op::sinh, a), kZero};
+    case Op::tanh: return {sub(kOne, mul(id, id)), kZero};
+    case Op::erf: return {mul(c(1.12837916709551257390), un(Op::exp, un(Op::neg, mul(a, a)))), kZero};
+    case Op::abs: return {un(Op::unit_sign, a), kZero};
+    case Op::unit_sign: return {kZero, kZero};
     case Op::copysign:  // |a| sgn(b): b enters only through its sign
-      return mul(da, mul(un(Op::unit_sign, a), un(Op::unit_sign, b)));
-    case Op::pow:
-      if (db == kZero) {  // a^k: k a^(k-1) da
-        return mul(da, mul(b, g.binary(Op::pow, a, sub(b, kOne))));
-      }
-      // a^b (b da/a + log(a) db)
-      return mul(id, add(div(mul(b, da), a), mul(un(Op::log, a), db)));
-    case Op::atan2:  // atan2(y = a, x = b): (x dy - y dx) / (x² + y²)
-      return div(sub(mul(b, da), mul(a, db)), add(mul(a, a), mul(b, b)));
-    case Op::hypot: return div(add(mul(a, da), mul(b, db)), id);
+      return {mul(un(Op::unit_sign, a), un(Op::unit_sign, b)), kZero};
+    case Op::pow:  // a^b: b a^(b-1), a^b log a (not formed for a constant exponent)
+      return {mul(b, binary(Op::pow, a, sub(b, kOne))), is_constant(b) ? kZero : mul(id, un(Op::log, a))};
+    case Op::atan2: {  // atan2(y = a, x = b)
+      const int r2 = add(mul(a, a), mul(b, b));
+      return {div(b, r2), un(Op::neg, div(a, r2))};
+    }
+    case Op::hypot: return {div(a, id), div(b, id)};
     case Op::constant:
     case Op::input: break;
   }
   throw std::logic_error("backstep::codegen: no derivative rule");
+}
+
+inline std::vector<int> Graph::gradient(int root, const std::vector<int>& wrt) {
+  const auto top = static_cast<std::size_t>(root) + 1;
+  std::vector<int> adjoint(top, -1);  // -1: no path to root (yet)
+  adjoint[root] = kOne;
+  auto accumulate = [&](int child, int contribution) {
+    if (contribution == kZero) return;
+    int& slot = adjoint[static_cast<std::size_t>(child)];
+    slot = slot < 0 ? contribution : binary(Op::add, slot, contribution);
+  };
+  // Nodes created during the sweep have ids above root: the loop never visits them.
+  for (int id = root; id >= 0; --id) {
+    const int g = adjoint[static_cast<std::size_t>(id)];
+    if (g < 0 || g == kZero) continue;
+    const Node node = this->node(id);
+    if (node.op == Op::constant || node.op == Op::input) continue;
+    const auto [pa, pb] = local_partials(id);
+    accumulate(node.a, binary(Op::mul, g, pa));
+    if (node.b >= 0) accumulate(node.b, binary(Op::mul, g, pb));
+  }
+  std::vector<int> out;
+  out.reserve(wrt.size());
+  for (int w : wrt) {
+    const int value = static_cast<std::size_t>(w) < top ? adjoint[static_cast<std::size_t>(w)] : -1;
+    out.push_back(value < 0 ? kZero : value);
+  }
+  return out;
 }
 
 /// A traced scalar: a node of the current Graph. Default and double construction make

@@ -1,7 +1,7 @@
 // The tuning-function law of TuningFunctionController (docs/control-law.md), derived
 // symbolically: the plant's β_i and φ_i are traced on Expr, and the recursion runs on the
-// expression DAG with every partial derivative ∂α_{K-1}/∂v taken on the DAG itself
-// (Graph::Derivative), so the sharing, the folding and the plant's zeros carry through all
+// expression DAG with the partial derivatives ∂α_{K-1}/∂v taken on the DAG itself, all of them
+// by one reverse sweep per level (Graph::gradient), so the sharing, the folding and the plant's zeros carry through all
 // orders. The result is the DAG of u, dΘ̂/dt, dϱ̂/dt and z as functions of the inputs
 //     x (n), Θ̂ (q), ϱ̂ (r), y_r..y_r^(n) (n+1), c (n), Γ (q diagonal or q×q), γ (r).
 // The plain law only: nonlinear damping and projection are options of the generic controller.
@@ -9,7 +9,6 @@
 
 #include <array>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "backstep/codegen/expression.hpp"
@@ -76,24 +75,30 @@ LawExpressions derive_tuning_law(Graph& g, const Plant& plant, const LawOptions&
   std::array<Expr, r> gamma;
   for (int k = 0; k < r; ++k) gamma[k] = Expr::node(g.input(name("gamma", k), 1.0));
 
-  // ---- differentiation variables v = [x | Θ̂ | ϱ̂ | t] ----
-  constexpr int kVariables = Structure::kVariables;
-  std::vector<Graph::Derivative> d;
-  d.reserve(kVariables);
-  for (int m = 0; m < kVariables; ++m) {
-    std::unordered_map<int, int> seeds;
-    if (m < Structure::theta_offset) {
-      seeds[x[m].id] = Graph::kOne;
-    } else if (m < Structure::rho_offset) {
-      seeds[theta_hat[m - Structure::theta_offset].id] = Graph::kOne;
-    } else if (m < Structure::t_index) {
-      seeds[rho_hat[m - Structure::rho_offset].id] = Graph::kOne;
-    } else {
-      for (int k = 0; k < n; ++k) seeds[yr[k].id] = yr[k + 1].id;  // d y_r^(k)/dt = y_r^(k+1)
-    }
-    d.emplace_back(g, std::move(seeds));
-  }
-  auto partial = [&](const Expr& a, int m) { return Expr::node(d[m](a.id)); };
+  // ---- differentiation variables: x, Θ̂, ϱ̂ and t, through y_r..y_r^(n-1) ----
+  std::vector<int> wrt;
+  for (const Expr& e : x) wrt.push_back(e.id);
+  for (const Expr& e : theta_hat) wrt.push_back(e.id);
+  for (const Expr& e : rho_hat) wrt.push_back(e.id);
+  for (int k = 0; k < n; ++k) wrt.push_back(yr[k].id);
+  // All partials of a by one reverse sweep; ∂a/∂t = Σ_k ∂a/∂y_r^(k) y_r^(k+1).
+  struct Partials {
+    std::array<Expr, n> x;
+    std::array<Expr, q> theta;
+    std::array<Expr, r> rho;
+    Expr t;
+  };
+  auto partials_of = [&](const Expr& a) {
+    const std::vector<int> gradient = g.gradient(a.id, wrt);
+    Partials out;
+    int m = 0;
+    for (int i = 0; i < n; ++i) out.x[i] = Expr::node(gradient[m++]);
+    for (int j = 0; j < q; ++j) out.theta[j] = Expr::node(gradient[m++]);
+    for (int k = 0; k < r; ++k) out.rho[k] = Expr::node(gradient[m++]);
+    out.t = Expr(0.0);
+    for (int k = 0; k < n; ++k) out.t += Expr::node(gradient[m++]) * yr[k + 1];
+    return out;
+  };
 
   // ---- the recursion (TuningFunctionController::evaluate_level, plain law) ----
   std::array<Expr, n> z;
@@ -109,9 +114,10 @@ LawExpressions derive_tuning_law(Graph& g, const Plant& plant, const LawOptions&
       const std::array<Expr, p> phi = plant.phi(i, x);
       for (int j = 0; j < p; ++j) w[j] = phi[j];
     }
-    Expr alpha_bar = partial(a, Structure::t_index);  // -ζ_K accumulates here
+    const Partials da = partials_of(a);
+    Expr alpha_bar = da.t;  // -ζ_K accumulates here
     for (int k = 0; k < i; ++k) {
-      const Expr dadx = partial(a, Structure::x_offset + k);
+      const Expr& dadx = da.x[k];
       const Expr beta_k = plant.beta(k, x);
       const Expr drive = beta_k * x[k + 1];
       const std::array<Expr, p> phi_k = plant.phi(k, x);
@@ -122,7 +128,7 @@ LawExpressions derive_tuning_law(Graph& g, const Plant& plant, const LawOptions&
         alpha_bar += dadx * drive;
       }
       if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0)
-        alpha_bar += partial(a, Structure::rho_offset + k_rho) * rho_dot[k_rho];
+        alpha_bar += da.rho[k_rho] * rho_dot[k_rho];
       if (k == i - 1) {
         if (const int b = Structure::kBIndex[i - 1]; b >= 0) {
           w[b] += beta_k * z[i - 1];
@@ -135,8 +141,7 @@ LawExpressions derive_tuning_law(Graph& g, const Plant& plant, const LawOptions&
     alpha_bar -= c[i] * z[i];
     for (int j = 0; j < q; ++j) alpha_bar -= w[j] * theta_hat[j];
     // (∂a/∂Θ̂) Γ τ_K + (Σ z_k ∂α_{k-1}/∂Θ̂) Γ w_K
-    std::array<Expr, q> da_dtheta;
-    for (int j = 0; j < q; ++j) da_dtheta[j] = partial(a, Structure::theta_offset + j);
+    const std::array<Expr, q>& da_dtheta = da.theta;
     for (int j = 0; j < q; ++j) {
       Expr gamma_tau(0.0), gamma_w(0.0);
       for (int l = 0; l < q; ++l) {
