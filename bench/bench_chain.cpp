@@ -8,9 +8,8 @@
 // Every step includes y_r..y_r^(n) of the sine reference, as the controllers compute them.
 //
 // The dual path's recursion nests level K's duals inside level K+1's, so its stack grows
-// geometrically with n: its timing loop runs on a thread whose 1 GiB stack (reserved, touched
-// only as deep as the recursion goes) is filled with a pattern first, and the counter
-// stack_bytes reports how much of it the step overwrote.
+// geometrically with n: its timing loop runs on a thread whose 256 MiB stack is filled with a
+// pattern first, and the counter stack_bytes reports how much of it the step overwrote.
 #include <array>
 #include <cstddef>
 #include <cstdlib>
@@ -52,7 +51,7 @@ namespace {
 
 constexpr int kSmallestChain = 2;
 constexpr int kLargestChain = 8;
-constexpr std::size_t kChainStackBytes = std::size_t{1} << 30;
+constexpr std::size_t kChainStackBytes = std::size_t{256} << 20;  // n = 8 writes 62 MB of it
 constexpr unsigned char kStackPattern = 0xA5;
 
 // Runs body() to completion on a fresh thread with a stack of `bytes` painted with a pattern;

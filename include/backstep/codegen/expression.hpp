@@ -276,6 +276,10 @@ inline int Graph::binary(Op op, int a, int b) {
       if (a == b) return kOne;
       if (na.op == Op::neg) return unary(Op::neg, binary(Op::div, na.a, b));
       if (nb.op == Op::neg) return unary(Op::neg, binary(Op::div, a, nb.a));
+      // a/b = a·(1/b): one division per divisor, shared by every quotient (and a constant
+      // divisor joins the constant factors); within 2 ulp of a/b.
+      if (nb.op == Op::constant) return binary(Op::mul, constant(1.0 / nb.constant), a);
+      if (a != kOne) return binary(Op::mul, a, binary(Op::div, kOne, b));
       break;
     case Op::pow:
       if (is_constant(b, 0.0)) return kOne;
