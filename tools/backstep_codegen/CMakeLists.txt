@@ -13,3 +13,15 @@ if(BACKSTEP_BUILD_TESTS)
   # The committed EHSS law is what the generator derives from ehss/model.hpp today.
   add_test(NAME GeneratedCode.EhssLawIsUpToDate COMMAND generate_ehss_law ${ehss_law_arguments} --check)
 endif()
+if(BACKSTEP_BUILD_TESTS)
+  # The generator's command line: bad arguments are named (exit 2), and --check fails (exit 1)
+  # on a file that is not the law.
+  add_test(NAME GeneratedCode.GeneratorNamesABadArgument
+           COMMAND generate_ehss_law --output unused.hpp --namespace n --name S --gamma bogus)
+  set_tests_properties(GeneratedCode.GeneratorNamesABadArgument PROPERTIES
+    PASS_REGULAR_EXPRESSION "--gamma takes diagonal or full")
+  add_test(NAME GeneratedCode.CheckFailsOnAFileThatIsNotTheLaw
+           COMMAND generate_ehss_law --output ${PROJECT_SOURCE_DIR}/CMakeLists.txt
+                   --namespace backstep::ehss::detail --name TuningLaw --check)
+  set_tests_properties(GeneratedCode.CheckFailsOnAFileThatIsNotTheLaw PROPERTIES WILL_FAIL TRUE)
+endif()
