@@ -16,6 +16,7 @@
 #include "backstep/sim/sampled_controller.hpp"
 #include "backstep/tuning_controller.hpp"
 #include "test_plants.hpp"
+#include "test_support.hpp"
 
 #include "Chain2Law.hpp"
 #include "Chain3Law.hpp"
@@ -37,15 +38,7 @@ constexpr int kSamples = 1000;
 // own rounding (docs/generated-controller.md): n = 6 comes to 8e-13 here.
 constexpr double kTolerance = 1e-12;
 
-template <int q>
-Eigen::Matrix<double, q, q> random_spd(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::Matrix<double, q, q> A;
-  for (int i = 0; i < q; ++i)
-    for (int j = 0; j < q; ++j) A(i, j) = u(rng);
-  Eigen::Matrix<double, q, q> spd = A * A.transpose() / q + 0.3 * Eigen::Matrix<double, q, q>::Identity();
-  return (spd + spd.transpose()) / 2.0;  // exactly symmetric
-}
+using test::random_spd;
 
 // Random valid gains: c_i in [0.5, 2], γ_k in [0.5, 2], Γ random SPD (full) or positive diagonal.
 template <class Controller>

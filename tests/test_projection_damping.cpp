@@ -180,14 +180,7 @@ Terms decompose(const Scenario<Plant, Reference>& s,
 
 // ---- scenarios ------------------------------------------------------------------------------
 
-template <int q>
-Eigen::Matrix<double, q, q> random_spd(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::Matrix<double, q, q> A;
-  for (int i = 0; i < q; ++i)
-    for (int j = 0; j < q; ++j) A(i, j) = u(rng);
-  return A * A.transpose() / q + 0.3 * Eigen::Matrix<double, q, q>::Identity();
-}
+using test::random_spd;
 template <int q>
 Eigen::Matrix<double, q, q> random_diagonal(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0.3, 3.0);

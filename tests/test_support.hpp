@@ -1,6 +1,8 @@
-// What several tests share: a scenario of the Lyapunov tests, and a fixed-step RK4 closed loop
-// of a plant in the class with its estimates (no ϱ̂) as states.
+// What several tests share: a scenario of the Lyapunov tests, a random adaptation-gain matrix,
+// and a fixed-step RK4 closed loop of a plant in the class with its estimates (no ϱ̂) as states.
 #pragma once
+
+#include <random>
 
 #include <Eigen/Core>
 
@@ -8,6 +10,17 @@
 #include "backstep/tuning_controller.hpp"
 
 namespace backstep::test {
+
+/// A random symmetric positive definite q×q matrix with condition number ~10, exactly symmetric.
+template <int q>
+Eigen::Matrix<double, q, q> random_spd(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::Matrix<double, q, q> A;
+  for (int i = 0; i < q; ++i)
+    for (int j = 0; j < q; ++j) A(i, j) = u(rng);
+  const Eigen::Matrix<double, q, q> spd = A * A.transpose() / q + 0.3 * Eigen::Matrix<double, q, q>::Identity();
+  return (spd + spd.transpose()) / 2.0;
+}
 
 /// A plant, a reference, the controller's gains and the true parameters.
 template <class Plant, class Reference>
