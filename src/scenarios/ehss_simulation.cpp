@@ -16,6 +16,7 @@
 #include "backstep/ehss/model.hpp"
 #include "backstep/ehss/plant.hpp"
 #include "backstep/lyapunov.hpp"
+#include "backstep/parameter_identifier.hpp"
 #include "backstep/reference.hpp"
 #include "backstep/sim/closed_loop.hpp"
 #include "backstep/scenarios/ehss_closed_loop.hpp"
@@ -24,6 +25,7 @@
 #include "backstep/sim/observed_controller.hpp"
 #include "backstep/sim/metrics.hpp"
 #include "backstep/sim/sampled_controller.hpp"
+#include "backstep/sim/sampled_modular_controller.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 #include "backstep/tuning_controller.hpp"
 
@@ -363,7 +365,7 @@ class AdaptiveRowWriter {
         rows_(s, s.sampling.sampled() ? with_sampled_columns(ehss_trace_columns()) : ehss_trace_columns(),
               sink, result, metrics) {
     // V needs the true parameters (in the model's coordinates) and Γ positive definite.
-    if (s.gamma > 0.0) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
+    if (s.gamma > 0.0 && s.design != EhssDesign::modular) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
   }
 
   /// One row; u_m is the applied spool command. Returns the index of the next column.
@@ -480,6 +482,30 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
   return result;
 }
 
+// The modular design's identifier: ϑ = [θ; b2, b3, b5] around the nominal values, the
+// sensors' σ through the filters' high pass as each step's equation error.
+ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, const ControllerModel& model) {
+  const EhssModularTuning& tuning = s.modular;
+  const ControllerModel::Parameters nominal = model.nominal_parameters();
+  ParameterIdentifier<ControllerModel>::ParameterVector magnitude;
+  magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
+  ParameterIdentifier<ControllerModel>::Options options;
+  options.filter_rate = tuning.filter_rate_rad_s;
+  options.prior_sd = s.gamma * tuning.prior_sd * magnitude;
+  options.drift_intensity = s.gamma * s.gamma * tuning.drift_per_s * magnitude.cwiseAbs2();
+  const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
+                                    (s.sampling.noise && s.sampling.noise_scale > 0.0 ? s.sampling.noise_scale : 1.0);
+  options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
+  ParameterIdentifier<ControllerModel>::ParameterVector centre;
+  centre << nominal.theta, nominal.b;
+  for (int j = 0; j < centre.size(); ++j) {
+    const double a = centre(j) / tuning.box, b = centre(j) * tuning.box;
+    options.lower(j) = std::min(a, b);
+    options.upper(j) = std::max(a, b);
+  }
+  return ParameterIdentifier<ControllerModel>(model, options, nominal);
+}
+
 template <class Controller>
 EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
                           const ControllerModel& model, const GenericController& generic,
@@ -488,6 +514,14 @@ EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
   sim::SampledTuningController<Controller> dsp(controller, nominal.extended_theta(), nominal.rho(),
                                                1.0 / s.sampling.sample_rate_hz);
   if constexpr (std::is_same_v<Controller, GenericController>) {
+    if (s.design == EhssDesign::modular) {
+      std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
+      if (s.modular.state_filter) filter.emplace(make_filter(s, model));
+      return run_sampled_dsp(s, controller,
+                             sim::SampledModularController<Controller>(controller, make_identifier(s, model),
+                                                                       make_sampled_options(s, model), std::move(filter)),
+                             model, generic, sink);
+    }
     if (s.design == EhssDesign::robust)
       return run_sampled_dsp(s, controller, sim::ObservedSampledController<Controller>(std::move(dsp), make_filter(s, model)),
                              model, generic, sink);
@@ -669,15 +703,15 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   const ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const AnyReference reference = model_reference(s.reference_case, model.scaling().length_m);
   if (s.controller_kind == EhssControllerKind::pid) return run_pid(s, model, reference, sink);
-  const EhssGains gains = s.design == EhssDesign::robust
-                              ? robust_design_gains(s.c, s.gamma, model.nominal_parameters(), s.robust)
-                              : normalized_gains(s.c, s.gamma, model.nominal_parameters());
+  const EhssGains gains = s.design == EhssDesign::robust    ? robust_design_gains(s.c, s.gamma, model.nominal_parameters(), s.robust)
+                          : s.design == EhssDesign::modular ? modular_design_gains(s.c, s.modular)
+                                                            : normalized_gains(s.c, s.gamma, model.nominal_parameters());
   const GenericController generic(model, reference, gains);
   auto run = [&](const auto& controller) {
     return s.sampling.sampled() ? run_sampled(s, controller, model, generic, sink)
                                 : run_continuous(s, controller, model, generic, sink);
   };
-  if (s.controller_path == ControllerPath::dual_numbers || s.design == EhssDesign::robust) return run(generic);
+  if (s.controller_path == ControllerPath::dual_numbers || s.design != EhssDesign::thesis) return run(generic);
   return run(ehss::FastController(model, reference, gains));
 }
 

@@ -71,6 +71,18 @@ inline EhssGains robust_design_gains(const std::array<double, 5>& c, double gamm
   return gains;
 }
 
+/// The modular design's law: c as given, no adaptation (the identifier estimates), damping.
+inline EhssGains modular_design_gains(const std::array<double, 5>& c, const EhssModularTuning& tuning = {}) {
+  EhssGains gains;
+  for (int i = 0; i < 5; ++i) {
+    gains.c(i) = c[i];
+    gains.kappa_x(i) = tuning.kappa_x[i];
+  }
+  gains.Gamma.setZero();
+  gains.gamma.setZero();
+  return gains;
+}
+
 /// The reference of a case in the model's units (positions divided by L).
 inline AnyReference model_reference(EhssCase reference_case, double length_m) {
   if (reference_case == EhssCase::step)

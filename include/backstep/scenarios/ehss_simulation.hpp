@@ -93,11 +93,34 @@ struct EhssRobustTuning {
   std::array<double, 5> process_noise{1e-12, 1e-5, 1.0, 1e-10, 1e-2};
 };
 
+/// The modular design's tuning (`modular`, sampled runs): a backstepping law with the estimates
+/// as inputs and nonlinear damping, a least-squares identifier of the plant's parameters
+/// (ParameterIdentifier) at the sample rate, and optionally the robust design's Kalman filter on
+/// the law's state. Gains in the per-unit model, rates in 1/s.
+struct EhssModularTuning {
+  /// Nonlinear damping κ_x Σ(∂α_{i−1}/∂x_k)² of steps 1..5.
+  std::array<double, 5> kappa_x{0, 0.3, 0.3, 0.3, 0.3};
+  /// λ of the identifier's filters λ/(s + λ) (rad/s).
+  double filter_rate_rad_s = 300.0;
+  /// The prior's standard deviation, a fraction of each nominal parameter (γ² scales the
+  /// covariance: γ = 0 freezes the estimates).
+  double prior_sd = 0.3;
+  /// Random-walk intensity of each parameter, (fraction of nominal)² per second.
+  double drift_per_s = 0.0;
+  /// Equation error of y_i: this factor × λ × the sensor's σ (the default noise's when a run has
+  /// none, so that the identifier does not depend on the scenario's noise).
+  double equation_sd_factor = 1.0;
+  /// Each estimate stays within [1/box, box] × its nominal value (same sign).
+  double box = 3.0;
+  /// Smooth the law's state with the robust design's Kalman filter (EhssRobustTuning::process_noise).
+  bool state_filter = true;
+};
+
 /// The adaptive design: `thesis` (Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom², no projection or
 /// damping: the reproduction of the thesis, which works only as an ODE) or `robust` (see
 /// robust_design_gains: adaptation rates chosen by the sampled-data mode analysis, projection,
 /// nonlinear damping, and, when sampled, a Kalman filter on the measurements).
-enum class EhssDesign { thesis, robust };
+enum class EhssDesign { thesis, robust, modular };
 
 /// One EHSS run: reference, controller and design, plant, sampling, simulation settings.
 /// Scenario files (ehss_scenario_file.hpp) hold every member but modes_interval_s.
@@ -108,6 +131,7 @@ struct EhssScenario {
   PidGains pid = PidGains::tuned_for(ehss::PhysicalParameters::thesis_table_4_2().nominal());
   EhssDesign design = EhssDesign::thesis;  ///< the adaptive design
   EhssRobustTuning robust;  ///< the robust design's tuning (used when design = robust)
+  EhssModularTuning modular;  ///< the modular design's tuning (used when design = modular)
   std::array<double, 5> c{100.0, 100.0, 50.0, 50.0, 50.0};  ///< gains c1..c5 (1/s)
   /// Scales the design's adaptation rates (thesis: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²).
   /// γ = 0: no adaptation.

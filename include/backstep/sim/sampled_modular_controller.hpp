@@ -1,0 +1,122 @@
+// The modular adaptive design as a DSP runs it: a backstepping law that treats the parameter
+// estimates as inputs (no tuning functions: Γ = 0, γ = 0, with nonlinear damping for
+// robustness to their errors) and a ParameterIdentifier that updates them once per sample from
+// the raw measurements and the commands it sent. The adaptation rate then never enters the
+// control law, so it cannot put a fast mode into the sampled loop: the identifier is a
+// recursive least-squares filter, stable at any sample period. Optionally a Kalman filter
+// smooths the state the law reads (the identifier always sees the measurements themselves: a
+// filter that trusts the model would hide the model's errors from it).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "backstep/parameter_identifier.hpp"
+#include "backstep/sim/kalman_filter.hpp"
+#include "backstep/sim/sampled_loop.hpp"
+#include "backstep/strict_feedback.hpp"
+
+namespace backstep::sim {
+
+/// `Controller`: the interface of TuningFunctionController, with zero adaptation gains.
+template <class Controller>
+class SampledModularController {
+ public:
+  using Plant = typename Controller::PlantDescription;
+  using Identifier = ParameterIdentifier<Plant>;
+  using Filter = StrictFeedbackKalmanFilter<Plant>;
+  static constexpr int n = Controller::n;
+  static constexpr int q = Controller::q;
+  static constexpr int r = Controller::r;
+  using StateVector = typename Controller::StateVector;
+  using ThetaVector = typename Controller::ThetaVector;
+  using RhoVector = typename Controller::RhoVector;
+  using Output = typename Controller::Output;
+
+  /// `sampling`: the loop's options (SampledDataLoop applies the command computed at sample k
+  /// from sample k + d, limited): the identifier regresses on what the plant received.
+  /// Throws std::invalid_argument for a controller that adapts (Γ or γ nonzero) or options
+  /// SampledDataOptions::validate refuses.
+  SampledModularController(Controller controller, Identifier identifier, const SampledDataOptions& sampling,
+                           std::optional<Filter> filter = std::nullopt)
+      : controller_(std::move(controller)),
+        identifier_(std::move(identifier)),
+        filter_(std::move(filter)),
+        period_(sampling.sample_period_s),
+        command_limit_(sampling.command_limit) {
+    sampling.validate();
+    if (!controller_.gains().Gamma.isZero(0.0) || !controller_.gains().gamma.isZero(0.0))
+      throw std::invalid_argument(
+          "SampledModularController: the law's adaptation gains Gamma and gamma must be zero "
+          "(the identifier estimates the parameters)");
+    commands_.assign(static_cast<std::size_t>(sampling.delay_samples) + 1, sampling.initial_command);
+    for (Output* out : {&last_, &scratch_}) {
+      out->theta_hat_dot.setZero();
+      out->rho_hat_dot.setZero();
+      out->z.setZero();
+    }
+    adopt_estimates();
+  }
+
+  /// The sample at t_k: the identifier takes the measurement with the command applied since
+  /// t_{k−1}, then the law computes u with the new estimates. Returns u.
+  double sample(double t, const StateVector& measured) {
+    identifier_.update(measured, applied_command(), period_);
+    adopt_estimates();
+    const StateVector& state = filter_ ? filter_->correct(measured) : measured;
+    controller_.evaluate(state, theta_hat_, rho_hat_, t, last_);
+    if (!std::isfinite(last_.u)) {
+      std::ostringstream message;
+      message << "the controller returned a non-finite command at t = " << t << " s";
+      throw std::runtime_error(message.str());
+    }
+    if (filter_) filter_->predict(last_.u, period_, identifier_.estimates());
+    commands_[next_slot_] = std::clamp(last_.u, -command_limit_, command_limit_);
+    next_slot_ = (next_slot_ + 1) % commands_.size();
+    return last_.u;
+  }
+
+  /// Σ c_i z_i² at the true state x with the estimates held since the last sample.
+  double dissipation_rate(double t, const StateVector& x) const {
+    controller_.evaluate(x, theta_hat_, rho_hat_, t, scratch_);
+    return (controller_.gains().c.array() * scratch_.z.array().square()).sum();
+  }
+
+  const Controller& controller() const { return controller_; }
+  const Identifier& identifier() const { return identifier_; }
+  /// The estimates in use since the last sample, in the law's layout (Θ̂ = [θ̂; b̂_U'], ϱ̂ = 1/b̂_U).
+  const ThetaVector& theta_hat() const { return theta_hat_; }
+  const RhoVector& rho_hat() const { return rho_hat_; }
+  const Output& last_output() const { return last_; }
+  double sample_period_s() const { return period_; }
+
+ private:
+  // The command the plant received over the last period: computed d samples before it.
+  double applied_command() const { return commands_[next_slot_]; }
+  void adopt_estimates() {
+    const auto estimates = identifier_.estimates();
+    theta_hat_ = estimates.extended_theta();
+    rho_hat_ = estimates.rho();
+  }
+
+  Controller controller_;
+  Identifier identifier_;
+  std::optional<Filter> filter_;
+  double period_;
+  double command_limit_;
+  std::vector<double> commands_;  // ring of the last d + 1 commands (sized once)
+  std::size_t next_slot_ = 0;
+  ThetaVector theta_hat_;
+  RhoVector rho_hat_;
+  Output last_{};
+  mutable Output scratch_{};
+};
+
+}  // namespace backstep::sim
