@@ -13,7 +13,21 @@ namespace {
 
 using backstep::sim::EhssOptionError;
 using backstep::sim::EhssRunOptions;
+using backstep::sim::EhssScenario;
+using backstep::sim::ehss_option_for_field;
 using backstep::sim::ehss_scenario_from_options;
+using backstep::sim::find_ehss_scenario_problem;
+using backstep::sim::find_row_limit_problem;
+
+// The option's refusal, or "" when the options are accepted.
+std::string refusal_of(const EhssRunOptions& o) {
+  try {
+    (void)ehss_scenario_from_options(o);
+    return "";
+  } catch (const EhssOptionError& e) {
+    return e.what();
+  }
+}
 
 TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
   const auto s = ehss_scenario_from_options(EhssRunOptions{});
@@ -137,5 +151,85 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"spoolLimit0", [](EhssRunOptions& o) { o.spool_limit_m = 0.0; }, "spool-limit", "positive"},
         Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; }, "modes", "continuous"},
         Refusal{"design", [](EhssRunOptions& o) { o.design = "bold"; }, "design", "thesis, robust"}));
+
+TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
+  EhssScenario s = EhssScenario::defaults(backstep::sim::EhssCase::step);
+  s.simulation.duration_s = 0.02;  // t = 0, 0.001, ..., 0.02: 21 rows
+  EXPECT_FALSE(find_row_limit_problem(s, 21).has_value());
+  const auto refused = find_row_limit_problem(s, 20);
+  ASSERT_TRUE(refused.has_value());
+  EXPECT_NE(refused->find("would write 21 rows, more than the limit of 20"), std::string::npos) << *refused;
+  // Beyond what a long counts: the count is a double, refused rather than wrapped.
+  s.simulation.duration_s = 1e300;
+  s.simulation.output_step_s = 1e-300;
+  EXPECT_TRUE(find_row_limit_problem(s, backstep::sim::kMaxRowsLimit).has_value());
+  // A duration or step that is no number of rows at all is find_ehss_scenario_problem's.
+  for (const double step : {0.0, -1.0, kNan, kInf}) {
+    s.simulation.duration_s = 1.0;
+    s.simulation.output_step_s = step;
+    EXPECT_FALSE(find_row_limit_problem(s, 1).has_value()) << step;
+    ASSERT_TRUE(find_ehss_scenario_problem(s).has_value()) << step;
+    EXPECT_EQ(find_ehss_scenario_problem(s)->field, "simulation.output_step_s");
+  }
+}
+
+TEST(EhssOptions, TheRowLimitIsTheLibrarysOneRule) {
+  EhssRunOptions o;
+  o.duration_s = 0.02;
+  o.max_rows = 20;
+  EhssRunOptions accepted = o;
+  accepted.max_rows = 21;
+  const EhssScenario s = ehss_scenario_from_options(accepted);
+  EXPECT_EQ(refusal_of(o), "max-rows: " + find_row_limit_problem(s, 20).value());
+}
+
+// How options combine is find_ehss_scenario_problem's judgement of the scenario they give,
+// named by the option that sets the field it names.
+struct Combination {
+  const char* what;
+  void (*change_options)(EhssRunOptions&);
+  void (*change_scenario)(EhssScenario&);
+  const char* option;
+};
+void PrintTo(const Combination& combination, std::ostream* os) { *os << combination.what; }
+
+class EhssOptionsCombination : public ::testing::TestWithParam<Combination> {};
+
+TEST_P(EhssOptionsCombination, IsRefusedWithTheScenarioProblemsMessage) {
+  EhssRunOptions o;
+  o.duration_s = 0.01;
+  EhssScenario s = ehss_scenario_from_options(o);
+  GetParam().change_options(o);
+  GetParam().change_scenario(s);
+  const auto problem = find_ehss_scenario_problem(s);
+  ASSERT_TRUE(problem.has_value());
+  ASSERT_NE(ehss_option_for_field(problem->field), nullptr) << problem->field;
+  EXPECT_STREQ(ehss_option_for_field(problem->field), GetParam().option) << problem->field;
+  EXPECT_EQ(refusal_of(o), std::string(GetParam().option) + ": " + problem->message);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    CombinedOptions, EhssOptionsCombination,
+    ::testing::Values(
+        Combination{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; },
+                    [](EhssScenario& s) { s.simulation.output_step_s = 0.5; }, "output-step"},
+        Combination{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; },
+                    [](EhssScenario& s) { s.sampling.sample_rate_hz = 10; }, "sample-rate"},
+        Combination{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; },
+                    [](EhssScenario& s) { s.sampling.noise = true; }, "noise"},
+        Combination{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; },
+                    [](EhssScenario& s) { s.sampling.delay_samples = 2; }, "delay-samples"},
+        Combination{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; },
+                    [](EhssScenario& s) {
+                      s.modes_interval_s = backstep::sim::kModesInterval_s;
+                      s.sampling.sample_rate_hz = 5000;
+                    },
+                    "modes"}));
+
+TEST(EhssOptions, AFieldNoOptionSetsHasNoOption) {
+  EXPECT_EQ(ehss_option_for_field("plant.mass_kg"), nullptr);
+  EXPECT_EQ(ehss_option_for_field("sampling.noise_channel_scale"), nullptr);
+  EXPECT_STREQ(ehss_option_for_field("controller.gamma"), "gamma");
+}
 
 }  // namespace

@@ -30,6 +30,7 @@
 #include <CLI/CLI.hpp>
 
 #include "backstep/scenarios/ehss_closed_loop.hpp"
+#include "backstep/scenarios/ehss_options.hpp"
 #include "backstep/scenarios/ehss_scenario_file.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/scenarios/ehss_study.hpp"
@@ -46,17 +47,15 @@ using backstep::sim::EhssScenario;
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;  // also a write error or an internal error
 
-// Limits (docs/cli.md): a run's rows (about 430 bytes each, so the default is ~4.3 GB) unless
-// --max-rows says otherwise; threads and robustness draws of the study (each draw is six runs
-// whose results, ~2 KB each, are held until the summary).
-constexpr long long kDefaultMaxRows = 10'000'000;
-constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;  // SimulationOptions::kMaxIntervals
+// Limits (docs/cli.md): a run's rows (about 430 bytes each, so the default is ~4.3 GB), γ and
+// the delay are the library's (ehss_options.hpp); here the threads and robustness draws of the
+// study (each draw is six runs whose results, ~2 KB each, are held until the summary).
+using backstep::sim::kDefaultMaxRows;
+using backstep::sim::kMaxGamma;
+using backstep::sim::kMaxRowsLimit;
+using backstep::sim::kMinGamma;
 constexpr int kMaxJobs = 256;
 constexpr int kMaxDraws = 10'000;
-// γ > 0 beyond these leaves Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside
-// what a double holds for the thesis' parameters (find_ehss_scenario_problem checks Γ itself).
-constexpr double kMinGamma = 1e-100;
-constexpr double kMaxGamma = 1e100;
 
 // ---- Validators -----------------------------------------------------------------------------
 // CLI11 prefixes their messages with the flag's name: "--rtol: must be positive, got 0".
@@ -180,28 +179,6 @@ std::vector<double> parse_gains(const std::string& text) {
   if (gains.size() != 5 || (!text.empty() && text.back() == ','))
     throw CLI::ValidationError("--gains", "expected exactly 5 comma-separated gains c1,...,c5, got '" + text + "'");
   return gains;
-}
-
-// The flag that sets a scenario field (find_ehss_scenario_problem's names), or nullptr.
-const char* flag_setting(const std::string& field) {
-  static const std::pair<const char*, const char*> flags[] = {
-      {"controller.c", "--gains"},
-      {"controller.gamma", "--gamma"},
-      {"controller.design", "--design"},
-      {"controller.spool_command_limit_m", "--spool-limit"},
-      {"sampling.sample_rate_hz", "--sample-rate"},
-      {"sampling.noise", "--noise"},
-      {"sampling.noise_scale", "--noise-scale"},
-      {"sampling.delay_samples", "--delay-samples"},
-      {"simulation.duration_s", "--duration"},
-      {"simulation.output_step_s", "--output-step"},
-      {"simulation.cvode.relative_tolerance", "--rtol"},
-      {"simulation.cvode.absolute_tolerance", "--atol"},
-      {"simulation.cvode.max_steps_per_output", "--max-steps"},
-      {"modes_interval_s", "--modes"}};
-  for (const auto& [name, flag] : flags)
-    if (field == name) return flag;
-  return nullptr;
 }
 
 // ---- Signals --------------------------------------------------------------------------------
@@ -472,7 +449,7 @@ int run_command_line(int argc, char** argv) {
       ->check(unsigned_64())->capture_default_str();
   app.add_option("--delay-samples", o.delay_samples,
                  "Computation delay of a sampled run: u computed at t_k is applied from t_{k+D}")
-      ->check(integer_in(0, 1000000))->capture_default_str();
+      ->check(integer_in(0, backstep::sim::kMaxDelaySamples))->capture_default_str();
   app.add_option("--design", o.design,
                  "thesis: the thesis' normalized adaptation (works only as an ODE); robust: rates from the "
                  "sampled-data mode analysis, projection, nonlinear damping, Kalman-filtered measurements")
@@ -556,22 +533,14 @@ int run_command_line(int argc, char** argv) {
     if (given("--seed")) scenario.sampling.seed = o.seed;
     if (given("--delay-samples")) scenario.sampling.delay_samples = o.delay_samples;
     if (given("--spool-limit")) scenario.spool_command_limit_m = o.spool_limit_m;
-    if (!o.modes_out.empty()) scenario.modes_interval_s = 0.01;
-    // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
-    const double rows = scenario.simulation.interval_count() + 1.0;
-    if (!(rows <= static_cast<double>(o.max_rows))) {
-      char text[300];
-      std::snprintf(text, sizeof text,
-                    "a duration of %g s at an output step of %g s would write %.4g rows, more than the limit of %lld "
-                    "(about %.2g GB); lengthen --output-step, shorten --duration or raise --max-rows",
-                    scenario.simulation.duration_s, scenario.simulation.output_step_s, rows, o.max_rows,
-                    static_cast<double>(o.max_rows) * 430e-9);
-      throw CLI::ValidationError("--max-rows", text);
-    }
+    if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::sim::kModesInterval_s;
+    if (const auto rows = backstep::sim::find_row_limit_problem(scenario, o.max_rows))
+      throw CLI::ValidationError("--max-rows", *rows);
     // The library's own refusal, named by the flag that set the field, else by the file.
     if (const auto problem = backstep::sim::find_ehss_scenario_problem(scenario)) {
-      const char* flag = flag_setting(problem->field);
-      if (flag != nullptr && given(flag)) throw CLI::ValidationError(flag, problem->message);
+      const char* option = backstep::sim::ehss_option_for_field(problem->field);
+      const std::string flag = option != nullptr ? std::string("--") + option : std::string();
+      if (!flag.empty() && given(flag.c_str())) throw CLI::ValidationError(flag, problem->message);
       if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
       throw CLI::ValidationError(problem->field, problem->message);
     }

@@ -238,6 +238,9 @@ std::vector<StudyRun> without_traces(std::vector<StudyRun> runs) {
 PYBIND11_MODULE(_core, m) {
   m.doc() = "backstep's EHSS application, compiled (use the backstep package, not this module)";
   m.attr("__version__") = BACKSTEP_VERSION;
+  // The integer ranges the Python layer converts into (the library checks them again).
+  m.attr("MAX_ROWS_LIMIT") = kMaxRowsLimit;
+  m.attr("MAX_DELAY_SAMPLES") = kMaxDelaySamples;
 
   // An option the library refused: args = (option name as ehss_sim spells it, message).
   static PyObject* option_error = PyErr_NewException("backstep._core.OptionError", PyExc_ValueError, nullptr);

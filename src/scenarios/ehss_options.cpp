@@ -4,11 +4,9 @@
 #include <cfloat>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
+#include <climits>
 #include <initializer_list>
-
-#include "backstep/ehss/model.hpp"
-#include "backstep/scenarios/ehss_closed_loop.hpp"
+#include <utility>
 
 namespace backstep::sim {
 namespace {
@@ -52,33 +50,28 @@ void check_member(const char* option, const std::string& value, std::initializer
   throw EhssOptionError(option, "must be one of " + list + ", got '" + value + "'");
 }
 
-// γ > 0 must keep every entry of Γ = γ·diag(Θ_nom²) and γ_k = γ·ϱ_k,nom² a normal finite
-// number: beyond that the library refuses Γ (overflow) or adaptation silently vanishes.
-void check_gamma_range(const EhssScenario& scenario) {
-  if (scenario.gamma == 0.0) return;
-  const ehss::ControllerModel model(scenario.controller_nominal, ehss::Scaling{});
-  const auto nominal = model.nominal_parameters();
-  double lowest = 0.0, highest = DBL_MAX;
-  for (const auto& squares : {Eigen::VectorXd(nominal.extended_theta().cwiseAbs2()),
-                              Eigen::VectorXd(nominal.rho().cwiseAbs2())})
-    for (Eigen::Index i = 0; i < squares.size(); ++i) {
-      if (!(squares(i) > 0.0)) continue;
-      lowest = std::max(lowest, DBL_MIN / squares(i));
-      highest = std::min(highest, DBL_MAX / squares(i));
-    }
-  const auto gains = normalized_gains(scenario.c, scenario.gamma, nominal);
-  bool normal = gains.Gamma.allFinite() && gains.gamma.allFinite();
-  for (Eigen::Index i = 0; normal && i < gains.gamma.size(); ++i) normal = gains.gamma(i) >= DBL_MIN;
-  for (Eigen::Index i = 0; normal && i < gains.Gamma.rows(); ++i) normal = gains.Gamma(i, i) >= DBL_MIN;
-  if (normal) return;
-  char text[200];
-  std::snprintf(text, sizeof text,
-                "must be 0 or from %.3g to %.3g (Γ = γ·Θ_nom² must stay a finite normal number), got %g",
-                lowest, highest, scenario.gamma);
-  throw EhssOptionError("gamma", text);
-}
-
 }  // namespace
+
+const char* ehss_option_for_field(const std::string& field) {
+  static const std::pair<const char*, const char*> options[] = {
+      {"controller.c", "gains"},
+      {"controller.gamma", "gamma"},
+      {"controller.design", "design"},
+      {"controller.spool_command_limit_m", "spool-limit"},
+      {"sampling.sample_rate_hz", "sample-rate"},
+      {"sampling.noise", "noise"},
+      {"sampling.noise_scale", "noise-scale"},
+      {"sampling.delay_samples", "delay-samples"},
+      {"simulation.duration_s", "duration"},
+      {"simulation.output_step_s", "output-step"},
+      {"simulation.cvode.relative_tolerance", "rtol"},
+      {"simulation.cvode.absolute_tolerance", "atol"},
+      {"simulation.cvode.max_steps_per_output", "max-steps"},
+      {"modes_interval_s", "modes"}};
+  for (const auto& [name, option] : options)
+    if (field == name) return option;
+  return nullptr;
+}
 
 EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   // Each option by itself, as ehss_sim's validators check them while parsing.
@@ -107,33 +100,11 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   check_member("design", o.design, {"thesis", "robust"});
   if (o.spool_limit_m) check_positive("spool-limit", *o.spool_limit_m);
 
-  // Then how they combine.
   EhssScenario scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
   if (o.duration_s) scenario.simulation.duration_s = *o.duration_s;
-  if (o.output_step_s > scenario.simulation.duration_s)
-    throw EhssOptionError("output-step", "must not exceed the duration (" + text_of(scenario.simulation.duration_s) + " s)");
+  scenario.simulation.output_step_s = o.output_step_s;
   std::copy(o.gains.begin(), o.gains.end(), scenario.c.begin());
   scenario.gamma = o.gamma;
-  check_gamma_range(scenario);
-  scenario.simulation.output_step_s = o.output_step_s;
-  // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
-  const double rows = scenario.simulation.interval_count() + 1.0;
-  if (!(rows <= static_cast<double>(o.max_rows))) {
-    char text[300];
-    std::snprintf(text, sizeof text,
-                  "duration %g s at output step %g s would give %.4g rows, more than the limit of %lld; "
-                  "lengthen the output step, shorten the duration or raise max-rows",
-                  scenario.simulation.duration_s, o.output_step_s, rows, o.max_rows);
-    throw EhssOptionError("max-rows", text);
-  }
-  const bool sampled = o.sample_rate_hz > 0.0;
-  if (!sampled && o.noise)
-    throw EhssOptionError("noise", "needs a sample rate (the continuous controller reads the exact state)");
-  if (!sampled && o.delay_samples > 0) throw EhssOptionError("delay-samples", "needs a sample rate");
-  if (o.modes && sampled) throw EhssOptionError("modes", "linearizes the continuous loop: drop the sample rate");
-  if (sampled && 1.0 / o.sample_rate_hz > scenario.simulation.duration_s)
-    throw EhssOptionError("sample-rate", "the sample period must not exceed the duration");
-
   scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
   scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
   scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
@@ -147,6 +118,13 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   scenario.spool_command_limit_m = o.spool_limit_m.value_or(0.0);
   scenario.design = o.design == "robust" ? EhssDesign::robust : EhssDesign::thesis;
   if (o.modes) scenario.modes_interval_s = kModesInterval_s;
+
+  // Then how they combine, by the rules ehss_sim applies in the same order.
+  if (const auto rows = find_row_limit_problem(scenario, o.max_rows)) throw EhssOptionError("max-rows", *rows);
+  if (const auto problem = find_ehss_scenario_problem(scenario)) {
+    const char* option = ehss_option_for_field(problem->field);
+    throw EhssOptionError(option != nullptr ? option : problem->field, problem->message);
+  }
   return scenario;
 }
 

@@ -658,6 +658,21 @@ std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario
   return first_problem(scenario);
 }
 
+std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows) {
+  const SimulationOptions& simulation = scenario.simulation;
+  const auto positive_finite = [](double value) { return value > 0.0 && std::isfinite(value); };
+  if (!positive_finite(simulation.duration_s) || !positive_finite(simulation.output_step_s)) return std::nullopt;
+  // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
+  const double rows = simulation.interval_count() + 1.0;
+  if (rows <= static_cast<double>(max_rows)) return std::nullopt;
+  char text[300];
+  std::snprintf(text, sizeof text,
+                "a duration of %g s at an output step of %g s would write %.4g rows, more than the limit of %lld: "
+                "lengthen the output step, shorten the duration or raise the limit",
+                simulation.duration_s, simulation.output_step_s, rows, max_rows);
+  return std::string(text);
+}
+
 std::vector<std::string> ehss_trace_columns() {
   return {"t",  "y_r", "x_L", "v_L", "P_L", "x_v", "v_v", "u", "e", "z1", "z2", "z3", "z4", "z5",
           "V",  "Q",   "theta1_hat", "theta2_hat", "theta3_hat", "theta4_hat", "theta5_hat",

@@ -25,7 +25,7 @@ struct EhssRunOptions {
   double absolute_tolerance = 1e-10;       ///< CVODE atol (per-unit states)
   double output_step_s = 1e-3;             ///< output grid step (s)
   long long max_steps = 500000;            ///< CVODE steps between two output times
-  long long max_rows = 10'000'000;         ///< refuse a run that would produce more rows
+  long long max_rows = kDefaultMaxRows;    ///< refuse a run that would produce more rows
   double sample_rate_hz = 0.0;             ///< 0: continuous controller
   bool noise = false;                      ///< default sensor noise (sampled runs only)
   double noise_scale = 1.0;                ///< factor on the noise's σ
@@ -36,8 +36,9 @@ struct EhssRunOptions {
   std::string design = "thesis";           ///< "thesis" or "robust"
 };
 
-/// Limits shared by the front ends.
-constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;  // SimulationOptions::kMaxIntervals
+/// Limits shared by the front ends (the rows': kMaxRowsLimit). γ > 0 beyond these leaves
+/// Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside what a double holds for the
+/// thesis' parameters (find_ehss_scenario_problem checks Γ itself).
 constexpr long long kMaxDelaySamples = 1'000'000;
 constexpr double kMinGamma = 1e-100;
 constexpr double kMaxGamma = 1e100;
@@ -55,11 +56,17 @@ class EhssOptionError : public std::invalid_argument {
   std::string option_;
 };
 
-/// The scenario these options describe. Throws EhssOptionError for the first bad option, with
-/// the rules of ehss_sim: finite numbers (a subnormal is out of range, as its text would be),
-/// positive or >= 0 as each flag says, five positive gains, γ = 0 or one that keeps Γ a
-/// normal number, the output step within the duration, at most max_rows rows, noise, delay
-/// and a sample period within the duration only for a sampled run, modes only continuous.
+/// The option that sets a scenario field named as find_ehss_scenario_problem names it
+/// ("sampling.sample_rate_hz" → "sample-rate": ehss_sim's flag without the dashes, the Python
+/// argument with '_'), or nullptr when no option sets that field.
+const char* ehss_option_for_field(const std::string& field);
+
+/// The scenario these options describe. Throws EhssOptionError for the first bad option. Each
+/// option by itself is checked as ehss_sim's flag validators check it: membership, finite
+/// numbers (a subnormal is out of range, as its text would be), positive or >= 0, integer
+/// ranges, five gains, γ = 0 or within [kMinGamma, kMaxGamma]. How they combine is then judged
+/// as ehss_sim judges it, by the library: find_row_limit_problem (named "max-rows"), then
+/// find_ehss_scenario_problem, its field named by ehss_option_for_field.
 EhssScenario ehss_scenario_from_options(const EhssRunOptions& options);
 
 }  // namespace backstep::sim

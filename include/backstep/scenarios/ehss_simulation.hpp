@@ -191,6 +191,17 @@ struct EhssScenarioProblem {
 /// The first reason run_ehss_simulation would refuse the scenario, or std::nullopt.
 std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario);
 
+/// The front ends' limit on a run's rows (t = 0 and every output time): the default, and the
+/// largest a caller may set (SimulationOptions::kMaxIntervals).
+constexpr long long kDefaultMaxRows = 10'000'000;
+constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;
+
+/// Why the scenario's run would give more than `max_rows` rows ("a duration of 2 s at an output
+/// step of 1e-12 s would write 2e+12 rows, more than the limit of 10000000: ..."), or
+/// std::nullopt. A duration or output step that is not positive and finite is left to
+/// find_ehss_scenario_problem.
+std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows);
+
 /// Runs the scenario, writing the header and one row per output time to `sink`. Throws
 /// std::invalid_argument for a bad scenario (before writing anything); a failing simulation
 /// returns with outcome.completed = false, the rows until then written.
