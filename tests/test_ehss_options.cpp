@@ -3,6 +3,7 @@
 #include <cfloat>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -19,13 +20,13 @@ using backstep::sim::ehss_scenario_from_options;
 using backstep::sim::find_ehss_scenario_problem;
 using backstep::sim::find_row_limit_problem;
 
-// The option's refusal, or "" when the options are accepted.
-std::string refusal_of(const EhssRunOptions& o) {
+// The options' refusal, or std::nullopt when they are accepted.
+std::optional<EhssOptionError> refusal_of(const EhssRunOptions& o) {
   try {
     (void)ehss_scenario_from_options(o);
-    return "";
+    return std::nullopt;
   } catch (const EhssOptionError& e) {
-    return e.what();
+    return e;
   }
 }
 
@@ -94,11 +95,15 @@ TEST(EhssOptions, EveryOptionReachesTheScenario) {
   EXPECT_EQ(m.simulation.duration_s, 0.5);
 }
 
+// A rule about how options combine (same_in_scenario set: the same change made to the
+// scenario) is find_ehss_scenario_problem's: its message, named by the option that sets the
+// field it names.
 struct Refusal {
   const char* what;
   void (*change)(EhssRunOptions&);
   const char* option;
   const char* message_part;
+  void (*same_in_scenario)(EhssScenario&) = nullptr;
 };
 void PrintTo(const Refusal& refusal, std::ostream* os) { *os << refusal.what; }
 
@@ -107,16 +112,21 @@ class EhssOptionsRefusal : public ::testing::TestWithParam<Refusal> {};
 TEST_P(EhssOptionsRefusal, ThrowsNamingTheOption) {
   EhssRunOptions o;
   o.duration_s = 0.01;
+  EhssScenario scenario = ehss_scenario_from_options(o);
   GetParam().change(o);
-  try {
-    (void)ehss_scenario_from_options(o);
-    FAIL() << "accepted";
-  } catch (const EhssOptionError& e) {
-    EXPECT_EQ(e.option(), GetParam().option);
-    const std::string message = e.what();
-    EXPECT_EQ(message.rfind(std::string(GetParam().option) + ": ", 0), 0u) << message;
-    EXPECT_NE(message.find(GetParam().message_part), std::string::npos) << message;
-  }
+  const auto refusal = refusal_of(o);
+  ASSERT_TRUE(refusal.has_value()) << "accepted";
+  EXPECT_EQ(refusal->option(), GetParam().option);
+  const std::string message = refusal->what();
+  EXPECT_EQ(message.rfind(std::string(GetParam().option) + ": ", 0), 0u) << message;
+  EXPECT_NE(message.find(GetParam().message_part), std::string::npos) << message;
+  if (GetParam().same_in_scenario == nullptr) return;
+  GetParam().same_in_scenario(scenario);
+  const auto problem = find_ehss_scenario_problem(scenario);
+  ASSERT_TRUE(problem.has_value());
+  ASSERT_NE(ehss_option_for_field(problem->field), nullptr) << problem->field;
+  EXPECT_STREQ(ehss_option_for_field(problem->field), GetParam().option) << problem->field;
+  EXPECT_EQ(message, std::string(GetParam().option) + ": " + problem->message);
 }
 
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
@@ -138,18 +148,26 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"controller", [](EhssRunOptions& o) { o.controller = "x"; }, "controller", "closed-form, dual"},
         Refusal{"rtol0", [](EhssRunOptions& o) { o.relative_tolerance = 0; }, "rtol", "must be positive, got 0"},
         Refusal{"atolSubnormal", [](EhssRunOptions& o) { o.absolute_tolerance = 1e-320; }, "atol", "out of range"},
-        Refusal{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; }, "output-step", "duration"},
+        Refusal{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; }, "output-step", "duration",
+                [](EhssScenario& s) { s.simulation.output_step_s = 0.5; }},
         Refusal{"maxSteps0", [](EhssRunOptions& o) { o.max_steps = 0; }, "max-steps", "positive integer"},
         Refusal{"maxRows0", [](EhssRunOptions& o) { o.max_rows = 0; }, "max-rows", "from 1 to"},
         Refusal{"tooManyRows", [](EhssRunOptions& o) { o.output_step_s = 1e-12; }, "max-rows", "rows"},
         Refusal{"sampleRateNegative", [](EhssRunOptions& o) { o.sample_rate_hz = -5; }, "sample-rate", ">= 0"},
-        Refusal{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; }, "sample-rate", "period"},
-        Refusal{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; }, "noise", "sample rate"},
+        Refusal{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; }, "sample-rate", "period",
+                [](EhssScenario& s) { s.sampling.sample_rate_hz = 10; }},
+        Refusal{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; }, "noise", "sample rate",
+                [](EhssScenario& s) { s.sampling.noise = true; }},
         Refusal{"noiseScale", [](EhssRunOptions& o) { o.noise_scale = -1; }, "noise-scale", ">= 0"},
         Refusal{"delayNegative", [](EhssRunOptions& o) { o.delay_samples = -1; }, "delay-samples", "from 0 to"},
-        Refusal{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; }, "delay-samples", "sample rate"},
+        Refusal{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; }, "delay-samples", "sample rate",
+                [](EhssScenario& s) { s.sampling.delay_samples = 2; }},
         Refusal{"spoolLimit0", [](EhssRunOptions& o) { o.spool_limit_m = 0.0; }, "spool-limit", "positive"},
-        Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; }, "modes", "continuous"},
+        Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; }, "modes", "continuous",
+                [](EhssScenario& s) {
+                  s.modes_interval_s = backstep::sim::kModesInterval_s;
+                  s.sampling.sample_rate_hz = 5000;
+                }},
         Refusal{"design", [](EhssRunOptions& o) { o.design = "bold"; }, "design", "thesis, robust"}));
 
 TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
@@ -180,51 +198,11 @@ TEST(EhssOptions, TheRowLimitIsTheLibrarysOneRule) {
   EhssRunOptions accepted = o;
   accepted.max_rows = 21;
   const EhssScenario s = ehss_scenario_from_options(accepted);
-  EXPECT_EQ(refusal_of(o), "max-rows: " + find_row_limit_problem(s, 20).value());
+  const auto refusal = refusal_of(o);
+  ASSERT_TRUE(refusal.has_value());
+  EXPECT_EQ(refusal->option(), "max-rows");
+  EXPECT_EQ(std::string(refusal->what()), "max-rows: " + find_row_limit_problem(s, 20).value());
 }
-
-// How options combine is find_ehss_scenario_problem's judgement of the scenario they give,
-// named by the option that sets the field it names.
-struct Combination {
-  const char* what;
-  void (*change_options)(EhssRunOptions&);
-  void (*change_scenario)(EhssScenario&);
-  const char* option;
-};
-void PrintTo(const Combination& combination, std::ostream* os) { *os << combination.what; }
-
-class EhssOptionsCombination : public ::testing::TestWithParam<Combination> {};
-
-TEST_P(EhssOptionsCombination, IsRefusedWithTheScenarioProblemsMessage) {
-  EhssRunOptions o;
-  o.duration_s = 0.01;
-  EhssScenario s = ehss_scenario_from_options(o);
-  GetParam().change_options(o);
-  GetParam().change_scenario(s);
-  const auto problem = find_ehss_scenario_problem(s);
-  ASSERT_TRUE(problem.has_value());
-  ASSERT_NE(ehss_option_for_field(problem->field), nullptr) << problem->field;
-  EXPECT_STREQ(ehss_option_for_field(problem->field), GetParam().option) << problem->field;
-  EXPECT_EQ(refusal_of(o), std::string(GetParam().option) + ": " + problem->message);
-}
-
-INSTANTIATE_TEST_SUITE_P(
-    CombinedOptions, EhssOptionsCombination,
-    ::testing::Values(
-        Combination{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; },
-                    [](EhssScenario& s) { s.simulation.output_step_s = 0.5; }, "output-step"},
-        Combination{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; },
-                    [](EhssScenario& s) { s.sampling.sample_rate_hz = 10; }, "sample-rate"},
-        Combination{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; },
-                    [](EhssScenario& s) { s.sampling.noise = true; }, "noise"},
-        Combination{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; },
-                    [](EhssScenario& s) { s.sampling.delay_samples = 2; }, "delay-samples"},
-        Combination{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; },
-                    [](EhssScenario& s) {
-                      s.modes_interval_s = backstep::sim::kModesInterval_s;
-                      s.sampling.sample_rate_hz = 5000;
-                    },
-                    "modes"}));
 
 TEST(EhssOptions, AFieldNoOptionSetsHasNoOption) {
   EXPECT_EQ(ehss_option_for_field("plant.mass_kg"), nullptr);
