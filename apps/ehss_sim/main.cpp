@@ -47,9 +47,10 @@ using backstep::sim::EhssScenario;
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;  // also a write error or an internal error
 
-// Limits (docs/cli.md): a run's rows (about 430 bytes each, so the default is ~4.3 GB), γ and
-// the delay are the library's (ehss_options.hpp); here the threads and robustness draws of the
-// study (each draw is six runs whose results, ~2 KB each, are held until the summary).
+// Limits (docs/cli.md): those of a run's rows (about 430 bytes each, so the default is ~4.3 GB;
+// ehss_simulation.hpp), γ and the delay (ehss_options.hpp) are the library's; here the threads
+// and robustness draws of the study (each draw is six runs whose results, ~2 KB each, are held
+// until the summary).
 using backstep::sim::kDefaultMaxRows;
 using backstep::sim::kMaxGamma;
 using backstep::sim::kMaxRowsLimit;
