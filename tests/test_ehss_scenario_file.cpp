@@ -238,7 +238,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadFile{"adapting_a_zero_nominal_parameter", "[controller_nominal]\nleakage_m3_per_s_pa = 0\n",
                 "rig.toml: controller.gamma: gamma must be 0 when a nominal parameter"},
         BadFile{"design_misspelt", "[controller]\ndesign = \"robus\"\n",
-                "rig.toml:2:10: controller.design: expected \"thesis\" or \"robust\", got \"robus\""},
+                "rig.toml:2:10: controller.design: expected \"thesis\" or \"robust\" or \"modular\", got \"robus\""},
         BadFile{"case_unknown", "[reference]\ncase = \"ramp\"\n", "rig.toml:2:8: reference.case: expected \"step\" or \"sine\""},
         BadFile{"robust_box_below_one", "[controller]\ndesign = \"robust\"\n[controller.robust]\nbox = 0.5\n",
                 "rig.toml:4:7: controller.robust.box"},

@@ -396,5 +396,106 @@ TEST(EhssRobustDesign, ClosedFormPathRefusesTheRobustGains) {
   EXPECT_THROW(ehss::FastController(model, model_reference(EhssCase::step, 0.1), gains), std::invalid_argument);
 }
 
+// ---- the modular design ----
+
+// Every estimate of every row inside the modular design's box: [1/box, box] × its nominal value.
+void expect_estimates_in_modular_box(const MemoryTrace& trace, const EhssScenario& s) {
+  const ehss::ControllerModel model(s.controller_nominal, ehss::Scaling{});
+  const auto nominal = model.nominal_parameters();
+  const auto theta = nominal.extended_theta();
+  const auto rho = nominal.rho();
+  const std::array<const char*, 8> theta_names{"theta1_hat", "theta2_hat", "theta3_hat", "theta4_hat",
+                                               "theta5_hat", "theta6_hat", "b2_hat", "b3_hat"};
+  const std::array<const char*, 3> rho_names{"rho2_hat", "rho3_hat", "rho5_hat"};
+  auto expect_inside = [&](double value, double centre, const char* name) {
+    const double a = centre / s.modular.box, b = centre * s.modular.box;
+    ASSERT_GE(value, std::min(a, b) * (1 - 1e-12)) << name;
+    ASSERT_LE(value, std::max(a, b) * (1 + 1e-12)) << name;
+  };
+  double moved = 0.0;
+  for (const auto& row : trace.rows()) {
+    for (int j = 0; j < 8; ++j) {
+      expect_inside(row[trace.column(theta_names[j])], theta(j), theta_names[j]);
+      moved = std::max(moved, std::abs(row[trace.column(theta_names[j])] / theta(j) - 1.0));
+    }
+    for (int k = 0; k < 3; ++k) expect_inside(row[trace.column(rho_names[k])], rho(k), rho_names[k]);
+  }
+  EXPECT_GT(moved, 0.01) << "the estimates never moved: the identifier did nothing";
+}
+
+EhssScenario modular_scenario(EhssCase c, double rate_hz, bool noise) {
+  EhssScenario s = EhssScenario::defaults(c);
+  s.design = EhssDesign::modular;
+  s.sampling.sample_rate_hz = rate_hz;
+  s.sampling.noise = noise;
+  s.sampling.seed = 1;
+  return s;
+}
+
+// Issue goals on the nominal rig ("*" model) at 5 kHz with the default noise: both cases
+// complete with the estimates in their box, the step's max |e| ≤ 1 mm, and adaptation pays for
+// itself on the sine: RMS e over [2, 10] s at most half that of the same design with γ = 0.
+TEST(EhssModularDesign, MeetsTheGoalsAtFiveKilohertzWithNoise) {
+  MemoryTrace step_trace;
+  const EhssScenario step = modular_scenario(EhssCase::step, 5e3, true);
+  const EhssRunResult step_result = run_ehss_simulation(step, step_trace);
+  ASSERT_TRUE(step_result.outcome.completed) << step_result.outcome.failure;
+  expect_estimates_in_modular_box(step_trace, step);
+  EXPECT_LE(step_result.max_abs_error_m, 1e-3);
+
+  MemoryTrace sine_trace;
+  const EhssScenario sine = modular_scenario(EhssCase::sine, 5e3, true);
+  const EhssRunResult adaptive = run_ehss_simulation(sine, sine_trace);
+  ASSERT_TRUE(adaptive.outcome.completed) << adaptive.outcome.failure;
+  expect_estimates_in_modular_box(sine_trace, sine);
+  EhssScenario frozen = sine;
+  frozen.gamma = 0.0;
+  MemoryTrace frozen_trace;
+  const EhssRunResult fixed = run_ehss_simulation(frozen, frozen_trace);
+  ASSERT_TRUE(fixed.outcome.completed) << fixed.outcome.failure;
+  EXPECT_LE(adaptive.rms_error_after_2s_m, 0.5 * fixed.rms_error_after_2s_m)
+      << adaptive.rms_error_after_2s_m << " vs " << fixed.rms_error_after_2s_m;
+}
+
+TEST(EhssModularDesign, CompletesBothCasesAtOneKilohertzWithNoise) {
+  for (const EhssCase c : {EhssCase::step, EhssCase::sine}) {
+    MemoryTrace trace;
+    const EhssScenario s = modular_scenario(c, 1e3, true);
+    const EhssRunResult r = run_ehss_simulation(s, trace);
+    ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+    expect_estimates_in_modular_box(trace, s);
+  }
+}
+
+// The mode analysis of a sampled modular run: the law with the estimates of each moment held,
+// and the largest sample period that keeps it stable, which must exceed the one it ran at.
+TEST(EhssModularDesign, ModesOfTheSampledLawAllowTheSamplePeriodItRanAt) {
+  EhssScenario s = modular_scenario(EhssCase::step, 5e3, false);
+  s.simulation.duration_s = 0.3;
+  s.modes_interval_s = 0.05;
+  MemoryTrace trace;
+  const EhssRunResult r = run_ehss_simulation(s, trace);
+  ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  ASSERT_EQ(r.modes.size(), 7u);
+  for (const EhssModeSample& m : r.modes) {
+    EXPECT_GT(m.sampled_max_stable_period_s, 2e-4) << "t = " << m.t;
+    EXPECT_GT(m.fastest_rad_s, 0.0) << "t = " << m.t;
+  }
+}
+
+TEST(EhssModularDesign, ContinuousRunIsRefusedNamingTheDesign) {
+  EhssScenario s = EhssScenario::defaults(EhssCase::step);
+  s.design = EhssDesign::modular;
+  const auto problem = find_ehss_scenario_problem(s);
+  ASSERT_TRUE(problem.has_value());
+  EXPECT_EQ(problem->field, "controller.design");
+  EXPECT_NE(problem->message.find("sample rate"), std::string::npos) << problem->message;
+  s.sampling.sample_rate_hz = 5e3;
+  EXPECT_FALSE(find_ehss_scenario_problem(s).has_value());
+  s.modular.filter_rate_rad_s = -1.0;
+  ASSERT_TRUE(find_ehss_scenario_problem(s).has_value());
+  EXPECT_EQ(find_ehss_scenario_problem(s)->field, "controller.modular.filter_rate_rad_s");
+}
+
 }  // namespace
 }  // namespace backstep::sim

@@ -82,9 +82,10 @@ TEST(EhssStudy, SummaryHasTheDocumentedColumnsAndAFailedRowSaysWhy) {
 TEST(EhssStudy, SampledStudyCoversEveryRateNoiseControllerAndCase) {
   const std::vector<StudyRun> runs = sampled_study_runs(/*long_study=*/true);
   // 7 rates x 2 noise settings + continuous, x (thesis: adaptive, gamma 0, PID; robust: adaptive,
-  // gamma 0) x 2 cases; the quick study has 3 of the rates.
-  EXPECT_EQ(runs.size(), 2u * 5u * (7u * 2u + 1u));
-  EXPECT_EQ(sampled_study_runs(false).size(), 2u * 5u * (3u * 2u + 1u));
+  // gamma 0) x 2 cases, and the modular design (adaptive, gamma 0) sampled only; the quick study
+  // has 3 of the rates.
+  EXPECT_EQ(runs.size(), 2u * (5u * (7u * 2u + 1u) + 2u * 7u * 2u));
+  EXPECT_EQ(sampled_study_runs(false).size(), 2u * (5u * (3u * 2u + 1u) + 2u * 3u * 2u));
   std::set<std::string> names;
   for (const StudyRun& run : runs) {
     names.insert(run.name);
@@ -95,6 +96,10 @@ TEST(EhssStudy, SampledStudyCoversEveryRateNoiseControllerAndCase) {
     EXPECT_EQ(run.keep_trace, s.sample_rate_hz == 5e3) << run.name;
     EXPECT_EQ(run.scenario.gamma, run.controller == "adaptive" ? 1.0 : 0.0) << run.name;
     EXPECT_EQ(run.scenario.design == EhssDesign::robust, run.design == "robust") << run.name;
+    EXPECT_EQ(run.scenario.design == EhssDesign::modular, run.design == "modular") << run.name;
+    if (run.design == "modular") {
+      EXPECT_TRUE(s.sampled()) << run.name;
+    }
   }
   EXPECT_EQ(names.size(), runs.size());  // unique trace names
 }
@@ -102,12 +107,16 @@ TEST(EhssStudy, SampledStudyCoversEveryRateNoiseControllerAndCase) {
 TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
   const std::vector<StudyRun> runs = robustness_runs(4, 7, 0.2, 2);
   // Per draw and case: the thesis design adaptive and gamma = 0 and PID, continuous; and, for the
-  // first two draws, the robust design continuous, and the robust design and PID at 5 kHz with
-  // noise.
-  EXPECT_EQ(runs.size(), 4u * 2u * 3u + 2u * 2u * 3u);
+  // first two draws, the robust design continuous, and the robust design, the modular design and
+  // PID at 5 kHz with noise.
+  EXPECT_EQ(runs.size(), 4u * 2u * 3u + 2u * 2u * 4u);
   for (const StudyRun& run : runs) {
-    if (run.design == "robust") {
+    if (run.design == "robust" || run.design == "modular") {
       EXPECT_LT(run.draw, 2) << run.name;
+    }
+    if (run.design == "modular") {
+      EXPECT_EQ(run.scenario.sampling.sample_rate_hz, 5e3) << run.name;
+      EXPECT_TRUE(run.scenario.sampling.noise) << run.name;
     }
   }
   for (const StudyRun& sampled : runs) {

@@ -352,7 +352,7 @@ int run_study(const StudyCommand& command) {
     interrupted();
     write(write_summary_csv, sampled, dir / "sampled.csv");
     write(write_sampled_markdown, sampled, dir / "sampled.md");
-    std::fprintf(stderr, "ehss_sim study: the robust design's noise scale at 5 kHz\n");
+    std::fprintf(stderr, "ehss_sim study: the robust and modular designs' noise scale at 5 kHz\n");
     const std::vector<StudyRunResult> noise = run_study_runs(noise_scale_runs(), dir, command.jobs, progress);
     interrupted();
     write(write_summary_csv, noise, dir / "noise.csv");
@@ -453,10 +453,13 @@ int run_command_line(int argc, char** argv) {
       ->check(integer_in(0, backstep::sim::kMaxDelaySamples))->capture_default_str();
   app.add_option("--design", o.design,
                  "thesis: the thesis' normalized adaptation (works only as an ODE); robust: rates from the "
-                 "sampled-data mode analysis, projection, nonlinear damping, Kalman-filtered measurements")
-      ->check(kText)->check(CLI::IsMember({"thesis", "robust"}))->capture_default_str();
+                 "sampled-data mode analysis, projection, nonlinear damping, Kalman-filtered measurements; "
+                 "modular (sampled runs): a least-squares identifier at the sample rate beside a law that "
+                 "treats the estimates as inputs (the design that survives sampling, noise and ±20 % plants)")
+      ->check(kText)->check(CLI::IsMember({"thesis", "robust", "modular"}))->capture_default_str();
   app.add_option("--modes", o.modes_out,
-                 "Linearize the continuous loop every 10 ms of the run and write its modes to this CSV "
+                 "Linearize the continuous loop (the modular design: its sampled law, estimates held) every "
+                 "10 ms of the run and write its modes to this CSV "
                  "(fastest mode, the largest sample period an explicit update keeps stable)")
       ->check(kText);
   app.add_option("--spool-limit", o.spool_limit_m, "Saturate the spool command at ±M metres (absent: none)")
@@ -482,7 +485,7 @@ int run_command_line(int argc, char** argv) {
       ->check(integer_in(0, kMaxDraws))->capture_default_str();
   study_app->add_option("--seed", study.seed, "Seed of the robustness draws")->check(unsigned_64())->capture_default_str();
   study_app->add_option("--sampled-draws", study.sampled_draws,
-                        "Robustness draws also run sampled at 5 kHz with noise (robust design, PID); "
+                        "Robustness draws also run sampled at 5 kHz with noise (robust and modular designs, PID); "
                         "default 20, 100 with --long")
       ->check(integer_in(0, kMaxDraws));
   study_app->add_flag("--skip-sampled", study.skip_sampled,
@@ -524,7 +527,9 @@ int run_command_line(int argc, char** argv) {
     if (given("--controller"))
       scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
     if (given("--design"))
-      scenario.design = o.design == "robust" ? backstep::sim::EhssDesign::robust : backstep::sim::EhssDesign::thesis;
+      scenario.design = o.design == "robust"    ? backstep::sim::EhssDesign::robust
+                        : o.design == "modular" ? backstep::sim::EhssDesign::modular
+                                                : backstep::sim::EhssDesign::thesis;
     if (given("--rtol")) scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
     if (given("--atol")) scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
     if (given("--max-steps")) scenario.simulation.cvode.max_steps_per_output = o.max_steps;
@@ -612,12 +617,19 @@ int run_command_line(int argc, char** argv) {
     }
   }
   const auto& stats = result.outcome.statistics;
+  // The robust and modular designs always run on the dual-number core.
+  const std::string controller_label =
+      scenario.controller_kind == backstep::sim::EhssControllerKind::pid ? "PID controller"
+      : scenario.design == backstep::sim::EhssDesign::robust            ? "robust design (dual-number core)"
+      : scenario.design == backstep::sim::EhssDesign::modular           ? "modular design (dual-number core)"
+      : scenario.controller_path == ControllerPath::dual_numbers        ? "dual controller"
+                                                                        : "closed-form controller";
   std::fprintf(stderr,
-               "ehss_sim: %s case, %s plant, %s controller: %ld rows -> %s\n"
+               "ehss_sim: %s case, %s plant, %s: %ld rows -> %s\n"
                "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
                "  CVODE: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
                case_name.c_str(), scenario.plant == EhssPlantKind::real ? "real" : "matched",
-               scenario.controller_path == ControllerPath::dual_numbers ? "dual" : "closed-form", result.rows,
+               controller_label.c_str(), result.rows,
                o.out.c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
                result.peak_abs_u_m, stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
                result.wall_time_s);

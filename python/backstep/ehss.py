@@ -180,7 +180,7 @@ def simulate(
       sample_rate: Hz; None or 0: the controller inside the ODE, else sampled (ZOH)  [--sample-rate]
       noise: sensor noise of a sampled run (True/"on")  [--noise]
       seed: of the noise, 0 .. 2**64-1  [--seed]
-      design: "thesis" or "robust"  [--design]
+      design: "thesis", "robust" or "modular"  [--design]
       controller: "closed-form" or "dual"  [--controller]
       rtol, atol: CVODE tolerances (atol per unit)  [--rtol, --atol]
       output_step: output grid step, s  [--output-step]
@@ -216,7 +216,7 @@ def simulate(
     if not isinstance(modes, (bool, np.bool_)):
         raise InvalidArgument("modes", f"modes: must be True or False, got {modes!r}")
     options.modes = bool(modes)
-    options.design = _choice("design", design, ("thesis", "robust"))
+    options.design = _choice("design", design, ("thesis", "robust", "modular"))
     if as_frame:
         _pandas()  # before the run, not after it
     out = _run_interruptibly(options)

@@ -97,7 +97,7 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   check_non_negative("sample-rate", o.sample_rate_hz);
   check_non_negative("noise-scale", o.noise_scale);
   check_integer("delay-samples", o.delay_samples, 0, kMaxDelaySamples);
-  check_member("design", o.design, {"thesis", "robust"});
+  check_member("design", o.design, {"thesis", "robust", "modular"});
   if (o.spool_limit_m) check_positive("spool-limit", *o.spool_limit_m);
 
   EhssScenario scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
@@ -116,7 +116,9 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   scenario.sampling.seed = o.seed;
   scenario.sampling.delay_samples = static_cast<int>(o.delay_samples);
   scenario.spool_command_limit_m = o.spool_limit_m.value_or(0.0);
-  scenario.design = o.design == "robust" ? EhssDesign::robust : EhssDesign::thesis;
+  scenario.design = o.design == "robust"    ? EhssDesign::robust
+                    : o.design == "modular" ? EhssDesign::modular
+                                            : EhssDesign::thesis;
   if (o.modes) scenario.modes_interval_s = kModesInterval_s;
 
   // Then how they combine, by the rules ehss_sim applies in the same order.

@@ -100,8 +100,9 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   choice(s.controller_path, {"closed-form", "dual"})});
   keys.push_back({"controller.design",
                   "thesis: Gamma = gamma diag(Theta_nom^2); robust: the [controller.robust] rates, "
-                  "projection, damping, Kalman filter when sampled",
-                  choice(s.design, {"thesis", "robust"})});
+                  "projection, damping, Kalman filter when sampled; modular: the [controller.modular] "
+                  "identifier beside a non-adapting law (sampled runs only)",
+                  choice(s.design, {"thesis", "robust", "modular"})});
   keys.push_back({"controller.c", "gains c1..c5 (1/s)", reals(s.c)});
   keys.push_back({"controller.gamma", "adaptation rate scale; 0 = no adaptation", &s.gamma});
   keys.push_back({"controller.spool_command_limit_m", "saturation of the spool command (m; 0 = none)",
@@ -120,6 +121,23 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   &r.box});
   keys.push_back({"controller.robust.process_noise",
                   "Kalman filter model-error intensity per state (per-unit^2 per s)", reals(r.process_noise)});
+
+  EhssModularTuning& mod = s.modular;
+  keys.push_back({"controller.modular.kappa_x", "damping kappa_x,i sum_k (d alpha_{i-1}/d x_k)^2 of the law",
+                  reals(mod.kappa_x)});
+  keys.push_back({"controller.modular.filter_rate_rad_s", "lambda of the identifier's filters lambda/(s + lambda) (rad/s)",
+                  &mod.filter_rate_rad_s});
+  keys.push_back({"controller.modular.prior_sd", "prior standard deviation, fraction of each nominal parameter (x gamma)",
+                  &mod.prior_sd});
+  keys.push_back({"controller.modular.drift_per_s", "random-walk intensity, (fraction of nominal)^2 per s (x gamma^2)",
+                  &mod.drift_per_s});
+  keys.push_back({"controller.modular.equation_sd_factor", "equation error = factor x lambda x the sensor's sigma",
+                  &mod.equation_sd_factor});
+  keys.push_back({"controller.modular.box", "every estimate stays within [1/box, box] x its nominal value (>= 1)",
+                  &mod.box});
+  keys.push_back({"controller.modular.state_filter",
+                  "the law reads the [controller.robust] Kalman filter's state (the identifier: the measurements)",
+                  &mod.state_filter});
 
   keys.push_back({"controller.pid.kp_m_per_m", "PID proportional gain (m of spool per m)", &s.pid.kp_m_per_m});
   keys.push_back({"controller.pid.ki_m_per_m_s", "PID integral gain (m of spool per m s)", &s.pid.ki_m_per_m_s});
@@ -162,6 +180,9 @@ const char* section_comment(const std::string& section) {
            "# S* = 0.9 S, V_t* = 0.9 V_t, beta_e* = 1.1 beta_e, C_tm* = 0.8 C_tm, C* = 0.9 C, m* = 0.8 m, xi_e* = 1.1 xi_e).";
   if (section == "controller") return "The control law and its gains.";
   if (section == "controller.robust") return "The robust design's tuning (used when design = \"robust\").";
+  if (section == "controller.modular")
+    return "The modular design's tuning (used when design = \"modular\"): a least-squares identifier\n"
+           "# at the sample rate beside a law that treats the estimates as inputs (docs/sampled-data.md).";
   if (section == "controller.pid") return "The PID baseline (used when kind = \"pid\").";
   if (section == "sampling") return "The controller as it runs on a DSP, or as an ODE.";
   if (section == "simulation") return "The run: simulated time and output grid.";

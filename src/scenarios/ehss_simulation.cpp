@@ -132,6 +132,27 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
     if (!all_of(r.process_noise, non_negative))
       return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
   }
+  if (s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions) {
+    const EhssModularTuning& m = s.modular;
+    if (!std::all_of(m.kappa_x.begin(), m.kappa_x.end(), [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.modular.kappa_x", "nonlinear damping must be >= 0 and finite");
+    if (!(m.filter_rate_rad_s > 0.0) || !std::isfinite(m.filter_rate_rad_s))
+      return problem("controller.modular.filter_rate_rad_s", "the identifier's filter rate must be positive and finite");
+    if (!(m.prior_sd >= 0.0) || !std::isfinite(m.prior_sd))
+      return problem("controller.modular.prior_sd", "the prior's standard deviation must be >= 0 and finite");
+    if (!(m.drift_per_s >= 0.0) || !std::isfinite(m.drift_per_s))
+      return problem("controller.modular.drift_per_s", "the parameters' drift intensity must be >= 0 and finite");
+    if (!(m.equation_sd_factor > 0.0) || !std::isfinite(m.equation_sd_factor))
+      return problem("controller.modular.equation_sd_factor", "the equation error factor must be positive and finite");
+    if (!(m.box >= 1.0) || !std::isfinite(m.box))
+      return problem("controller.modular.box", "the estimates' box factor must be >= 1 and finite");
+    if (m.state_filter && !std::all_of(s.robust.process_noise.begin(), s.robust.process_noise.end(),
+                                       [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
+    if (!s.sampling.sampled())
+      return problem("controller.design",
+                     "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
+  }
   if (!(s.spool_command_limit_m >= 0.0) || !std::isfinite(s.spool_command_limit_m))
     return problem("controller.spool_command_limit_m", "spool command limit must be >= 0 and finite (0 = none)");
   const std::pair<double, const char*> plant_effects[] = {
@@ -152,10 +173,11 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
                    "measurement noise needs a sample rate (the continuous controller reads the exact state)");
   if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
     return problem("modes_interval_s", "modes interval must be >= 0 and finite");
-  if (s.modes_interval_s > 0.0 && (sampling.sampled() || s.controller_kind == EhssControllerKind::pid))
+  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+  if (s.modes_interval_s > 0.0 && ((sampling.sampled() && !modular) || s.controller_kind == EhssControllerKind::pid))
     return problem("modes_interval_s",
                    "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
-                   "tuning-function controller");
+                   "tuning-function controller (or the modular design, whose sampled law it linearizes)");
   if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
     return problem("sampling.noise_scale", "noise scale must be >= 0 and finite");
   for (double channel : sampling.noise_channel_scale)
@@ -468,6 +490,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
   EhssRunResult result;
   RunMetrics metrics(s);
   AdaptiveRowWriter<Controller> writer(s, controller, model, generic, sink, result, metrics);
+  double next_modes_time = 0.0;
   using Loop = decltype(loop);
   auto write_row = [&](const typename Loop::Snapshot& snapshot, const Dsp& held) {
     const double u_m = model.spool_command_m(snapshot.applied_command);
@@ -476,6 +499,19 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
     write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
                           model.to_physical(snapshot.measured));
     writer.finish(snapshot.t, u_m);
+    // The modular design's law with the estimates of this moment held: its modes and the
+    // largest sample period at which it stays stable (the identifier is stable at any period).
+    if (s.modes_interval_s > 0.0 && snapshot.t >= next_modes_time) {
+      const auto frozen = make_closed_loop(controller, make_plant(s), model);
+      const auto y = frozen.pack(snapshot.x, held.theta_hat(), held.rho_hat());
+      EhssModeSample sample = mode_sample(snapshot.t, sim::linearized_modes(frozen, snapshot.t, y));
+      sample.sampled_max_stable_period_s =
+          sim::SampledLinearization(controller, frozen.plant_field(), snapshot.x, held.theta_hat(), held.rho_hat(),
+                                    snapshot.t)
+              .largest_stable_period(1e-9, 1e-2, 73);
+      result.modes.push_back(sample);
+      next_modes_time += s.modes_interval_s;
+    }
   };
   const ControllerModel::State x0 = model.to_model(ehss::PhysicalState::Zero());
   run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row)); });

@@ -50,15 +50,16 @@ StudyRun make_run(EhssCase reference_case, const std::string& group, const std::
 constexpr std::array<double, 5> kThesisGains{100, 100, 50, 50, 50};
 std::array<double, 5> uniform_gains(double c) { return {c, c, c, c, c}; }
 
-// A run of the thesis design or the robust one (its name says which), or of PID.
+// A run of the thesis design, the robust or the modular one (its name says which), or of PID.
 StudyRun make_design_run(EhssCase c, const std::string& group, const std::string& controller,
                          EhssDesign design, const std::string& suffix) {
   const double gamma = controller == "adaptive" ? 1.0 : 0.0;
-  const bool robust = design == EhssDesign::robust && controller != "pid";
-  StudyRun run = make_run(c, group, controller, kThesisGains, gamma, (robust ? "_robust" : "") + suffix);
-  if (robust) {
-    run.design = "robust";
-    run.scenario.design = EhssDesign::robust;
+  const bool named = design != EhssDesign::thesis && controller != "pid";
+  const std::string name = design == EhssDesign::robust ? "robust" : "modular";
+  StudyRun run = make_run(c, group, controller, kThesisGains, gamma, (named ? "_" + name : "") + suffix);
+  if (named) {
+    run.design = name;
+    run.scenario.design = design;
   }
   return run;
 }
@@ -179,9 +180,11 @@ std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spre
         runs.push_back(run);
       }
       // As a drive runs them: sampled at 5 kHz with the default sensor noise.
-      for (const char* controller : {"adaptive", "pid"}) {
+      const std::pair<const char*, EhssDesign> sampled_settings[] = {
+          {"adaptive", EhssDesign::robust}, {"adaptive", EhssDesign::modular}, {"pid", EhssDesign::thesis}};
+      for (const auto& [controller, design] : sampled_settings) {
         if (draw >= sampled_draws) break;
-        StudyRun run = make_design_run(c, "robustness", controller, EhssDesign::robust, std::string("_5kHz_noise") + suffix);
+        StudyRun run = make_design_run(c, "robustness", controller, design, std::string("_5kHz_noise") + suffix);
         run.scenario.plant_parameters = plant;
         run.scenario.sampling.sample_rate_hz = 5e3;
         run.scenario.sampling.noise = true;
@@ -203,10 +206,11 @@ std::vector<double> sampled_study_rates_hz(bool long_study) {
 std::vector<StudyRun> sampled_study_runs(bool long_study) {
   std::vector<StudyRun> runs;
   for (EhssCase c : {EhssCase::step, EhssCase::sine}) {
-    for (EhssDesign design : {EhssDesign::thesis, EhssDesign::robust}) {
+    for (EhssDesign design : {EhssDesign::thesis, EhssDesign::robust, EhssDesign::modular}) {
       for (const char* controller : {"adaptive", "non-adaptive", "pid"}) {
-        if (design == EhssDesign::robust && std::string(controller) == "pid") continue;
+        if (design != EhssDesign::thesis && std::string(controller) == "pid") continue;
         for (double rate : sampled_study_rates_hz(long_study)) {
+          if (design == EhssDesign::modular && rate == 0.0) continue;  // its identifier is discrete
           for (bool noise : {false, true}) {
             if (rate == 0.0 && noise) continue;  // the continuous controller reads the exact state
             StudyRun run = make_design_run(c, "sampled", controller, design,
@@ -238,28 +242,30 @@ int single_noisy_sensor(const EhssSampling& s) {
 std::vector<StudyRun> noise_scale_runs() {
   std::vector<StudyRun> runs;
   for (EhssCase c : {EhssCase::step, EhssCase::sine}) {
-    for (const char* controller : {"adaptive", "non-adaptive"}) {
-      for (double scale : noise_scales()) {
-        StudyRun run = make_design_run(c, "noise", controller, EhssDesign::robust, "_5kHz_sigma" + format_number(scale));
-        run.scenario.sampling.sample_rate_hz = 5e3;
-        run.scenario.sampling.noise = scale > 0.0;
-        run.scenario.sampling.noise_scale = scale > 0.0 ? scale : 1.0;
-        run.scenario.sampling.seed = 1;
-        run.keep_trace = false;
-        runs.push_back(run);
-      }
-      // The default σ on one sensor at a time (same seed, so each channel's noise is the
-      // sample for sample the same as in the σ × 1 run).
-      for (int channel = 0; channel < 5; ++channel) {
-        StudyRun run = make_design_run(c, "noise", controller, EhssDesign::robust,
-                                       std::string("_5kHz_") + kSensorNames[channel] + "_only");
-        run.scenario.sampling.sample_rate_hz = 5e3;
-        run.scenario.sampling.noise = true;
-        run.scenario.sampling.noise_channel_scale.fill(0.0);
-        run.scenario.sampling.noise_channel_scale[channel] = 1.0;
-        run.scenario.sampling.seed = 1;
-        run.keep_trace = false;
-        runs.push_back(run);
+    for (EhssDesign design : {EhssDesign::robust, EhssDesign::modular}) {
+      for (const char* controller : {"adaptive", "non-adaptive"}) {
+        for (double scale : noise_scales()) {
+          StudyRun run = make_design_run(c, "noise", controller, design, "_5kHz_sigma" + format_number(scale));
+          run.scenario.sampling.sample_rate_hz = 5e3;
+          run.scenario.sampling.noise = scale > 0.0;
+          run.scenario.sampling.noise_scale = scale > 0.0 ? scale : 1.0;
+          run.scenario.sampling.seed = 1;
+          run.keep_trace = false;
+          runs.push_back(run);
+        }
+        // The default σ on one sensor at a time (same seed, so each channel's noise is the
+        // sample for sample the same as in the σ × 1 run).
+        for (int channel = 0; channel < 5; ++channel) {
+          StudyRun run = make_design_run(c, "noise", controller, design,
+                                         std::string("_5kHz_") + kSensorNames[channel] + "_only");
+          run.scenario.sampling.sample_rate_hz = 5e3;
+          run.scenario.sampling.noise = true;
+          run.scenario.sampling.noise_channel_scale.fill(0.0);
+          run.scenario.sampling.noise_channel_scale[channel] = 1.0;
+          run.scenario.sampling.seed = 1;
+          run.keep_trace = false;
+          runs.push_back(run);
+        }
       }
     }
   }
@@ -440,14 +446,15 @@ void write_noise_markdown(const std::vector<StudyRunResult>& results, const std:
     } else {
       std::snprintf(text, sizeof text, "%.3g / %.3g", r.result.max_abs_error_m, r.result.rms_error_after_2s_m);
     }
-    const std::pair<std::string, std::string> key{case_name(r.run.scenario.reference_case), r.run.controller};
+    const std::pair<std::string, std::string> key{case_name(r.run.scenario.reference_case),
+                                                  r.run.controller + " (" + r.run.design + ")"};
     if (const int sensor = single_noisy_sensor(s); sensor >= 0 && s.noise)
       by_sensor[key][sensor] = text;
     else
       table[key][s.noise ? s.noise_scale : 0.0] = text;
   }
   std::ostringstream out;
-  out << "5 kHz, robust design; step: max |e| (m); sine: max |e| / RMS e over [2, 10] s (m)\n\n"
+  out << "5 kHz; step: max |e| (m); sine: max |e| / RMS e over [2, 10] s (m)\n\n"
          "| case | controller |";
   for (double scale : noise_scales()) out << " σ × " << format_number(scale) << " |";
   out << "\n|---|---|";

@@ -98,8 +98,10 @@ struct EhssRobustTuning {
 /// (ParameterIdentifier) at the sample rate, and optionally the robust design's Kalman filter on
 /// the law's state. Gains in the per-unit model, rates in 1/s.
 struct EhssModularTuning {
-  /// Nonlinear damping κ_x Σ(∂α_{i−1}/∂x_k)² of steps 1..5.
-  std::array<double, 5> kappa_x{0, 0.3, 0.3, 0.3, 0.3};
+  /// Nonlinear damping κ_x Σ(∂α_{i−1}/∂x_k)² of steps 1..5. It sets the law's fastest modes:
+  /// the robust design's 0.3 makes the sampled loop unstable on ±20 % plants whose parameters
+  /// the identifier has found (docs/sampled-data.md).
+  std::array<double, 5> kappa_x{0, 0.1, 0.1, 0.1, 0.1};
   /// λ of the identifier's filters λ/(s + λ) (rad/s).
   double filter_rate_rad_s = 300.0;
   /// The prior's standard deviation, a fraction of each nominal parameter (γ² scales the
@@ -109,7 +111,7 @@ struct EhssModularTuning {
   double drift_per_s = 0.0;
   /// Equation error of y_i: this factor × λ × the sensor's σ (the default noise's when a run has
   /// none, so that the identifier does not depend on the scenario's noise).
-  double equation_sd_factor = 1.0;
+  double equation_sd_factor = 10.0;
   /// Each estimate stays within [1/box, box] × its nominal value (same sign).
   double box = 3.0;
   /// Smooth the law's state with the robust design's Kalman filter (EhssRobustTuning::process_noise).
