@@ -17,6 +17,7 @@
 #include <benchmark/benchmark.h>
 
 #include "backstep/ehss/model.hpp"
+#include "backstep/parameter_identifier.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
 #include "ehss_sine_case.hpp"
@@ -111,6 +112,41 @@ void BM_EhssStep_CasadiGenerated(benchmark::State& state) {
 #endif
 }
 BENCHMARK(BM_EhssStep_CasadiGenerated);
+
+// ---- the modular design's identifier: one sample's update at the same state ----
+
+// ParameterIdentifier<ControllerModel>::update (filters, 9-parameter recursive least squares over
+// the three steps with unknowns), as the modular design runs it once per sample beside the law;
+// the state alternates between two nearby points so the filters and the covariance keep moving.
+void BM_EhssIdentifierUpdate(benchmark::State& state) {
+  using Identifier = ParameterIdentifier<ehss::ControllerModel>;
+  const EhssSineCase& ehss = sine_case();
+  const ehss::ControllerModel::Parameters nominal = ehss.model.nominal_parameters();
+  Identifier::ParameterVector magnitude;
+  magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
+  Identifier::Options options;
+  options.filter_rate = 300.0;
+  options.prior_sd = 0.3 * magnitude;
+  options.drift_intensity = 1e-6 * magnitude.cwiseAbs2();
+  options.equation_sd.setConstant(1.0);
+  options.measurement_sd.setConstant(1e-3);
+  options.lower = -3.0 * magnitude;
+  options.upper = 3.0 * magnitude;
+  for (int j = 6; j < 9; ++j) options.lower(j) = magnitude(j) / 3.0;  // b2, b3, b5 > 0
+  Identifier identifier(ehss.model, options, nominal);
+  const ControllerInputs& in = mid_sine_run_inputs();
+  const ehss::ControllerModel::State a = in.x, b = in.x * (1.0 + 1e-4);
+  identifier.update(a, 0.1, 2e-4);
+  bool flip = false;
+  const std::uint64_t allocations_before = heap_allocations();
+  for (auto _ : state) {
+    flip = !flip;
+    identifier.update(flip ? b : a, 0.1, 2e-4);
+    benchmark::DoNotOptimize(identifier.estimate());
+  }
+  report_heap_allocations_per_step(state, allocations_before);
+}
+BENCHMARK(BM_EhssIdentifierUpdate);
 
 // ---- the closed-loop vector field at the same state ----
 

@@ -72,6 +72,7 @@ Identifier::Options identifier_options(double box = 3.0) {
   options.prior_sd = 0.3 * stacked(nominal()).cwiseAbs();
   options.drift_intensity.setZero();
   options.equation_sd = Identifier::StateVector::Constant(1e-3);
+  options.measurement_sd.setZero();
   const Identifier::ParameterVector centre = stacked(truth());
   for (int j = 0; j < Identifier::m; ++j) {
     const double a = centre(j) / box, b = centre(j) * box;
@@ -178,6 +179,7 @@ TEST(ParameterIdentifier, EstimatesNeverLeaveTheirBoxUnderNoise) {
   }
   auto count_outside = [&](Identifier::Options options) {
     options.equation_sd.setConstant(options.filter_rate * 5e-4);  // the noise through the high pass
+    options.measurement_sd.setConstant(5e-4);
     Modular dsp = make_modular(1e-3, 0, options);
     long outside = 0;
     run_loop(dsp, 1e-3, 0, 2.0, 5e-4, [&](const Modular& m) {
@@ -215,6 +217,44 @@ TEST(SampledModularController, TracksBetterThanTheSameLawWithFrozenEstimates) {
   EXPECT_LT(adaptive, 0.01 * fixed) << adaptive << " vs " << fixed;
 }
 
+// The modular law with the estimates at the true values: V = ½|z|² along the plant in the class
+// has dV/dt = −Σ c_i z_i² − Σ d_i z_i² (d_i ≥ 0 the damping), so = −Σ c_i z_i² without damping and
+// ≤ with it. dz/dt by a central difference along the true vector field (error ~1e-9 relative).
+TEST(SampledModularController, LawWithExactEstimatesDissipatesVAtTheDesignedRate) {
+  const Plant plant;
+  const Parameters p = truth();
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> uniform(-0.5, 0.5);
+  for (const double kappa : {0.0, 0.1}) {
+    Law::Gains gains = law_gains();
+    gains.kappa_x.setConstant(kappa);
+    const Law law(plant, TwoSines{}, gains);
+    double worst = 0.0, largest_damping = 0.0;
+    for (int trial = 0; trial < 50; ++trial) {
+      Law::StateVector x;
+      for (int i = 0; i < 5; ++i) x(i) = uniform(rng);
+      const double t = 4.0 * (uniform(rng) + 0.5);
+      const auto out = law.evaluate(x, p.extended_theta(), p.rho(), t);
+      const Law::StateVector xdot = backstep::strict_feedback_vector_field(plant, p, x, out.u);
+      const double delta = 1e-6;
+      const auto plus = law.evaluate(x + delta * xdot, p.extended_theta(), p.rho(), t + delta);
+      const auto minus = law.evaluate(x - delta * xdot, p.extended_theta(), p.rho(), t - delta);
+      const double v_dot = out.z.dot((plus.z - minus.z) / (2.0 * delta));
+      const double designed = -(gains.c.array() * out.z.array().square()).sum();
+      const double scale = std::max(1.0, (gains.c.array() * out.z.array().square()).sum());
+      worst = std::max(worst, (v_dot - designed) / scale);
+      largest_damping = std::max(largest_damping, (designed - v_dot) / scale);
+      if (kappa == 0.0) {
+        EXPECT_NEAR(v_dot, designed, 1e-6 * scale) << "trial " << trial;
+      }
+    }
+    EXPECT_LT(worst, 1e-6) << "kappa_x = " << kappa;
+    if (kappa > 0.0) {
+      EXPECT_GT(largest_damping, 1e-3) << "the damping term never acted";
+    }
+  }
+}
+
 TEST(SampledModularController, RefusesALawThatAdapts) {
   Law::Gains gains = law_gains();
   gains.Gamma = Law::ThetaMatrix::Identity();
@@ -245,6 +285,9 @@ TEST(ParameterIdentifier, InvalidOptionsAreRefusedByName) {
   o = identifier_options();
   o.equation_sd(1) = 0.0;
   EXPECT_NE(message(o).find("equation_sd(1)"), std::string::npos);
+  o = identifier_options();
+  o.measurement_sd(3) = -1.0;
+  EXPECT_NE(message(o).find("measurement_sd(3)"), std::string::npos);
   o = identifier_options();
   o.lower(6) = -1.0;  // b of step 2 (0-based) is positive: its box must exclude 0
   EXPECT_NE(message(o).find("b of step 2"), std::string::npos);

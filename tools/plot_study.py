@@ -6,6 +6,7 @@
     study_baselines_{step,sine}.png   adaptive vs non-adaptive backstepping vs PID
     study_robustness.png              max |e| over the perturbed plants, per controller
     study_sampled_{step,sine}.png     max |e| against the sample rate, divergence marked
+    study_estimates_{step,sine}.png   the robust and modular designs' estimates at 5 kHz with noise
     example266_{tracking,error,input}.png   thesis Figs 2.1-2.3
 
     python3 tools/plot_study.py results/study
@@ -121,6 +122,36 @@ def sampled(study, out_dir):
         save(fig, out_dir / f"study_sampled_{case}.png")
 
 
+ESTIMATES = ("theta1_hat", "theta2_hat", "theta3_hat", "theta4_hat", "theta5_hat", "theta6_hat",
+             "b2_hat", "b3_hat", "rho5_hat")
+
+
+def estimates(study, out_dir):
+    """Each estimate over its initial (nominal) value, robust and modular design side by side,
+    from the 5 kHz traces with noise of the sampled study."""
+    for case in ("step", "sine"):
+        designs = [(design, study / f"{case}_adaptive_cthesis_gamma1_{design}_5kHz_noise.csv")
+                   for design in ("robust", "modular")]
+        designs = [(design, load(path)) for design, path in designs if path.exists()]
+        designs = [(design, d) for design, d in designs if d is not None]
+        if not designs:
+            continue
+        fig, axes = plt.subplots(1, len(designs), figsize=(6.2 * len(designs), 4.4), sharey=True, squeeze=False)
+        for ax, (design, d) in zip(axes[0], designs):
+            for index, name in enumerate(ESTIMATES):
+                start = d[name][0]
+                if start == 0.0:
+                    continue
+                ax.plot(d["t"], d[name] / start, color=f"C{index}", lw=1.0, label=name.replace("_hat", "^"))
+            ax.set_xscale("symlog", linthresh=0.01)
+            ax.set_xlabel("t (s)")
+            ax.set_title(f"{design} design, {case}, 5 kHz, noise")
+            ax.grid(True, alpha=0.3, which="both")
+        axes[0][0].set_ylabel("estimate / nominal value")
+        axes[0][-1].legend(loc="best", fontsize=7, ncol=2)
+        save(fig, out_dir / f"study_estimates_{case}.png")
+
+
 def example266(study, out_dir):
     path = study / "example266.csv"
     if not path.exists():
@@ -162,6 +193,7 @@ def main():
                 f"{name}: adaptive backstepping and the baselines", study / f"study_baselines_{case}.png")
     robustness(study, study / "study_robustness.png")
     sampled(study, study)
+    estimates(study, study)
     example266(study, study)
 
 

@@ -285,7 +285,8 @@ def robustness_draw(draw: int, seed: int = DEFAULT_STUDY_SEED, spread: float = 0
     physical parameter uniform within ±spread of Table 4.2, drawn from ``seed + draw`` (the
     draw is the same whichever others run, and wherever); step and sine under the thesis
     design (adaptive and γ = 0) and PID, continuous; with ``sampled`` also the robust design
-    and PID at 5 kHz with sensor noise. The runs go one after the other in this thread."""
+    (continuous, and at 5 kHz with sensor noise), the modular design and PID at 5 kHz with sensor
+    noise. The runs go one after the other in this thread."""
     draw = _integer("draw", draw, 0, _MAX_DRAWS - 1)
     seed, spread, sampled = _draw_settings(seed, spread, sampled)
     return _core.robustness_draw(draw, seed, spread, sampled)

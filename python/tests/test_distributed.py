@@ -61,8 +61,8 @@ def test_a_csv_table_and_sampled_draws(client, tmp_path):
     frame = distributed.robustness(1, client, sampled=True, out=str(out))
     table = pacsv.read_csv(out)
     # Step and sine: the thesis design adaptive and gamma = 0 and PID, continuous (6); the robust
-    # design continuous (2); the robust design and PID at 5 kHz with noise (4).
-    assert table.num_rows == len(frame) == 12
+    # design continuous (2); the robust design, the modular design and PID at 5 kHz with noise (6).
+    assert table.num_rows == len(frame) == 14
     assert sorted(set(frame["sample_rate_hz"])) == [0.0, 5000.0]
 
 

@@ -28,10 +28,15 @@ PARITY_CASES = [
     (["--case", "sine", "--duration", "0.5", "--design", "robust", "--sample-rate", "5000", "--noise", "on",
       "--seed", "7"],
      {"case": "sine", "duration": 0.5, "design": "robust", "sample_rate": 5000, "noise": True, "seed": 7}),
+    (["--case", "sine", "--duration", "0.5", "--design", "modular", "--sample-rate", "5000", "--noise", "on",
+      "--seed", "7", "--delay-samples", "1"],
+     {"case": "sine", "duration": 0.5, "design": "modular", "sample_rate": 5000, "noise": True, "seed": 7,
+      "delay_samples": 1}),
 ]
 
 
-@pytest.mark.parametrize("arguments, kwargs", PARITY_CASES, ids=["step", "sine", "sampled-robust-sine"])
+@pytest.mark.parametrize("arguments, kwargs", PARITY_CASES,
+                         ids=["step", "sine", "sampled-robust-sine", "sampled-modular-sine"])
 def test_the_trace_equals_the_cli_csv_to_its_precision(ehss_sim, tmp_path, arguments, kwargs):
     status, err = ehss_sim([*arguments, "--out", "trace.csv"], tmp_path)
     assert status == 0, err

@@ -529,9 +529,12 @@ ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, cons
   options.filter_rate = tuning.filter_rate_rad_s;
   options.prior_sd = s.gamma * tuning.prior_sd * magnitude;
   options.drift_intensity = s.gamma * s.gamma * tuning.drift_per_s * magnitude.cwiseAbs2();
+  // Never below the default σ's: the factor also covers the model's own errors, which do not
+  // shrink with the noise (trusting quieter sensors more let those errors into the estimates).
   const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
-                                    (s.sampling.noise && s.sampling.noise_scale > 0.0 ? s.sampling.noise_scale : 1.0);
+                                    (s.sampling.noise ? std::max(1.0, s.sampling.noise_scale) : 1.0);
   options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
+  options.measurement_sd = model.to_model(sigma).cwiseAbs();
   ParameterIdentifier<ControllerModel>::ParameterVector centre;
   centre << nominal.theta, nominal.b;
   for (int j = 0; j < centre.size(); ++j) {

@@ -423,9 +423,13 @@ void write_sampled_markdown(const std::vector<StudyRunResult>& results, const st
   out << '\n';
   for (const auto& [key, cells] : table) {
     out << "| " << std::get<0>(key) << " | " << std::get<1>(key) << " | " << std::get<2>(key) << " |";
+    // A continuous run reads the exact state: the noisy row's is the exact row's, if there is one.
+    const auto exact = table.find({std::get<0>(key), std::get<1>(key), "off"});
+    const bool has_continuous = exact != table.end() && exact->second.count(0.0) > 0;
     for (double rate : rates) {
       const auto it = cells.find(rate);
-      out << ' ' << (it == cells.end() ? (rate == 0.0 ? "(= off)" : "") : it->second) << " |";
+      const std::string missing = rate != 0.0 ? "" : has_continuous ? "(= off)" : "(sampled only)";
+      out << ' ' << (it == cells.end() ? missing : it->second) << " |";
     }
     out << '\n';
   }
