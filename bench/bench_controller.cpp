@@ -129,7 +129,6 @@ void BM_EhssIdentifierUpdate(benchmark::State& state) {
   options.prior_sd = 0.3 * magnitude;
   options.drift_intensity = 1e-6 * magnitude.cwiseAbs2();
   options.equation_sd.setConstant(1.0);
-  options.measurement_sd.setConstant(1e-3);
   options.lower = -3.0 * magnitude;
   options.upper = 3.0 * magnitude;
   for (int j = 6; j < 9; ++j) options.lower(j) = magnitude(j) / 3.0;  // b2, b3, b5 > 0

@@ -72,7 +72,6 @@ Identifier::Options identifier_options(double box = 3.0) {
   options.prior_sd = 0.3 * stacked(nominal()).cwiseAbs();
   options.drift_intensity.setZero();
   options.equation_sd = Identifier::StateVector::Constant(1e-3);
-  options.measurement_sd.setZero();
   const Identifier::ParameterVector centre = stacked(truth());
   for (int j = 0; j < Identifier::m; ++j) {
     const double a = centre(j) / box, b = centre(j) * box;
@@ -179,7 +178,6 @@ TEST(ParameterIdentifier, EstimatesNeverLeaveTheirBoxUnderNoise) {
   }
   auto count_outside = [&](Identifier::Options options) {
     options.equation_sd.setConstant(options.filter_rate * 5e-4);  // the noise through the high pass
-    options.measurement_sd.setConstant(5e-4);
     Modular dsp = make_modular(1e-3, 0, options);
     long outside = 0;
     run_loop(dsp, 1e-3, 0, 2.0, 5e-4, [&](const Modular& m) {
@@ -285,9 +283,6 @@ TEST(ParameterIdentifier, InvalidOptionsAreRefusedByName) {
   o = identifier_options();
   o.equation_sd(1) = 0.0;
   EXPECT_NE(message(o).find("equation_sd(1)"), std::string::npos);
-  o = identifier_options();
-  o.measurement_sd(3) = -1.0;
-  EXPECT_NE(message(o).find("measurement_sd(3)"), std::string::npos);
   o = identifier_options();
   o.lower(6) = -1.0;  // b of step 2 (0-based) is positive: its box must exclude 0
   EXPECT_NE(message(o).find("b of step 2"), std::string::npos);

@@ -24,7 +24,6 @@
 
 #include <Eigen/Core>
 
-#include "backstep/dual.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep {
@@ -59,11 +58,6 @@ class ParameterIdentifier {
     /// Standard deviation of the equation error of each step's y_i (x_i's units per time unit):
     /// sensor noise through the filter's high pass, plus what the model misses. Must be > 0.
     StateVector equation_sd = StateVector::Constant(std::numeric_limits<double>::quiet_NaN());
-    /// Standard deviation of each measured state's noise (x's units; 0 = exact). The regressors
-    /// are measured too: their filtered noise, through the model at the current estimates,
-    /// is added to each step's equation error, so that a regressor that is mostly noise (a
-    /// signal far below its sensor's σ) moves the estimates little instead of biasing them.
-    StateVector measurement_sd = StateVector::Constant(std::numeric_limits<double>::quiet_NaN());
     /// Box the estimates are kept in (∓∞ = none). The b_k bounds must lie strictly on the
     /// side of 0 given by the known sign.
     ParameterVector lower = ParameterVector::Constant(-std::numeric_limits<double>::infinity());
@@ -113,16 +107,13 @@ class ParameterIdentifier {
     regression_.y = options_.filter_rate * (x - filtered_x_) - filtered_known_;
     regression_.regressor = filtered_regressor_;
 
-    // White noise of variance σ² leaves the trapezoidal filter with variance σ²·H/(1 + H).
-    const StateVector regressor_noise = half / (1.0 + half) * model_noise_variance(x, u_held);
-
     covariance_.diagonal() += period * options_.drift_intensity;
     for (int i = 0; i < n; ++i) {
       const auto psi = filtered_regressor_.col(i);
       if (psi.isZero(0.0)) continue;  // a step without unknowns (or not excited yet)
       const double y = regression_.y(i);
       const ParameterVector pp = covariance_ * psi;
-      const double s = options_.equation_sd(i) * options_.equation_sd(i) + regressor_noise(i) + psi.dot(pp);
+      const double s = options_.equation_sd(i) * options_.equation_sd(i) + psi.dot(pp);
       const ParameterVector gain = pp / s;
       estimate_ += gain * (y - psi.dot(estimate_));
       covariance_ -= gain * pp.transpose();
@@ -177,27 +168,6 @@ class ParameterIdentifier {
     }
   }
 
-  // Var of ẋ_i = k_i + ψ_iᵀϑ̂ from the measurement noise at x: Σ_k (σ_k ∂ẋ_i/∂x_k)², the
-  // partials by dual numbers.
-  StateVector model_noise_variance(const StateVector& x, double u) const {
-    using D = Dual<double, n>;
-    std::array<D, n> xs;
-    for (int k = 0; k < n; ++k) xs[k] = D::variable(x(k), k);
-    StateVector variance = StateVector::Zero();
-    for (int i = 0; i < n; ++i) {
-      const D next = i + 1 < n ? xs[i + 1] : D(u);
-      D rate = plant_.beta(i, xs) * next;
-      if (Structure::is_unknown(i)) rate = rate * estimate_(p + Structure::kRhoIndex[i]);
-      const std::array<D, p> phi = plant_.phi(i, xs);
-      for (int j = 0; j < p; ++j) rate = rate + phi[j] * estimate_(j);
-      for (int k = 0; k < n; ++k) {
-        const double term = options_.measurement_sd(k) * rate.derivative(k);
-        variance(i) += term * term;
-      }
-    }
-    return variance;
-  }
-
   void validate() const {
     auto fail = [](const std::string& what) {
       throw std::invalid_argument("ParameterIdentifier: " + what);
@@ -223,12 +193,9 @@ class ParameterIdentifier {
         fail("the bounds of b of step " + std::to_string(i) +
              " must exclude 0 on the side of its known sign (" + (positive ? "lower > 0" : "upper < 0") + ")");
     }
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i)
       if (!(options_.equation_sd(i) > 0.0) || !std::isfinite(options_.equation_sd(i)))
         fail("equation_sd(" + std::to_string(i) + ") must be positive and finite");
-      if (!(options_.measurement_sd(i) >= 0.0) || !std::isfinite(options_.measurement_sd(i)))
-        fail("measurement_sd(" + std::to_string(i) + ") must be >= 0 and finite");
-    }
   }
 
   Plant plant_;

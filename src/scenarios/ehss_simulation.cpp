@@ -534,7 +534,6 @@ ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, cons
   const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
                                     (s.sampling.noise ? std::max(1.0, s.sampling.noise_scale) : 1.0);
   options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
-  options.measurement_sd = model.to_model(sigma).cwiseAbs();
   ParameterIdentifier<ControllerModel>::ParameterVector centre;
   centre << nominal.theta, nominal.b;
   for (int j = 0; j < centre.size(); ++j) {
