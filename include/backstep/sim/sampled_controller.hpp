@@ -23,6 +23,26 @@ struct has_estimate_bounds<
     Controller, std::void_t<decltype(std::declval<const Controller&>().gains().bounds.clamp(
                     std::declval<typename Controller::ThetaVector&>(),
                     std::declval<typename Controller::RhoVector&>()))>> : std::true_type {};
+/// An Output with every member zeroed (Eigen members are not zeroed by {}).
+template <class Output>
+Output zeroed_output() {
+  Output out{};
+  out.theta_hat_dot.setZero();
+  out.rho_hat_dot.setZero();
+  out.z.setZero();
+  return out;
+}
+
+/// Σ c_i z_i² of `controller` at (x, Θ̂, ϱ̂, t), evaluated into `scratch`: the rate of
+/// Q = ∫ Σ c_i z_i² dt of a sampled controller with its estimates held.
+template <class Controller>
+double held_dissipation_rate(const Controller& controller, const typename Controller::StateVector& x,
+                             const typename Controller::ThetaVector& theta_hat,
+                             const typename Controller::RhoVector& rho_hat, double t,
+                             typename Controller::Output& scratch) {
+  controller.evaluate(x, theta_hat, rho_hat, t, scratch);
+  return (controller.gains().c.array() * scratch.z.array().square()).sum();
+}
 }  // namespace detail
 
 /// `Controller`: the interface of TuningFunctionController (evaluate, gains, Output, n, q, r).
@@ -49,11 +69,6 @@ class SampledTuningController {
       throw std::invalid_argument("SampledTuningController: the sample period must be positive and finite");
     if (!theta_hat_.allFinite() || !rho_hat_.allFinite())
       throw std::invalid_argument("SampledTuningController: initial estimates must be finite");
-    for (Output* out : {&last_, &scratch_}) {  // Eigen members are not zeroed by {}
-      out->theta_hat_dot.setZero();
-      out->rho_hat_dot.setZero();
-      out->z.setZero();
-    }
     clamp_to_bounds();
   }
 
@@ -79,8 +94,7 @@ class SampledTuningController {
   /// Σ c_i z_i² at the true state x with the estimates held since the last sample: the rate of
   /// Q = ∫ Σ c_i z_i² dt.
   double dissipation_rate(double t, const StateVector& x) const {
-    controller_.evaluate(x, theta_hat_, rho_hat_, t, scratch_);
-    return (controller_.gains().c.array() * scratch_.z.array().square()).sum();
+    return detail::held_dissipation_rate(controller_, x, theta_hat_, rho_hat_, t, scratch_);
   }
 
   const Controller& controller() const { return controller_; }
@@ -102,8 +116,8 @@ class SampledTuningController {
   RhoVector rho_hat_;
   double period_;
   bool sampled_ = false;
-  Output last_{};
-  mutable Output scratch_{};
+  Output last_ = detail::zeroed_output<Output>();
+  mutable Output scratch_ = detail::zeroed_output<Output>();
 };
 
 }  // namespace backstep::sim

@@ -20,6 +20,7 @@
 
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/sim/kalman_filter.hpp"
+#include "backstep/sim/sampled_controller.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 #include "backstep/strict_feedback.hpp"
 
@@ -57,11 +58,6 @@ class SampledModularController {
           "SampledModularController: the law's adaptation gains Gamma and gamma must be zero "
           "(the identifier estimates the parameters)");
     commands_.assign(static_cast<std::size_t>(sampling.delay_samples) + 1, sampling.initial_command);
-    for (Output* out : {&last_, &scratch_}) {
-      out->theta_hat_dot.setZero();
-      out->rho_hat_dot.setZero();
-      out->z.setZero();
-    }
     adopt_estimates();
   }
 
@@ -85,8 +81,7 @@ class SampledModularController {
 
   /// Σ c_i z_i² at the true state x with the estimates held since the last sample.
   double dissipation_rate(double t, const StateVector& x) const {
-    controller_.evaluate(x, theta_hat_, rho_hat_, t, scratch_);
-    return (controller_.gains().c.array() * scratch_.z.array().square()).sum();
+    return detail::held_dissipation_rate(controller_, x, theta_hat_, rho_hat_, t, scratch_);
   }
 
   const Controller& controller() const { return controller_; }
@@ -115,8 +110,8 @@ class SampledModularController {
   std::size_t next_slot_ = 0;
   ThetaVector theta_hat_;
   RhoVector rho_hat_;
-  Output last_{};
-  mutable Output scratch_{};
+  Output last_ = detail::zeroed_output<Output>();
+  mutable Output scratch_ = detail::zeroed_output<Output>();
 };
 
 }  // namespace backstep::sim
