@@ -180,7 +180,7 @@ def simulate(
       sample_rate: Hz; None or 0: the controller inside the ODE, else sampled (ZOH)  [--sample-rate]
       noise: sensor noise of a sampled run (True/"on")  [--noise]
       seed: of the noise, 0 .. 2**64-1  [--seed]
-      design: "thesis" or "robust"  [--design]
+      design: "thesis", "robust" or "modular"  [--design]
       controller: "closed-form" or "dual"  [--controller]
       rtol, atol: CVODE tolerances (atol per unit)  [--rtol, --atol]
       output_step: output grid step, s  [--output-step]
@@ -216,7 +216,7 @@ def simulate(
     if not isinstance(modes, (bool, np.bool_)):
         raise InvalidArgument("modes", f"modes: must be True or False, got {modes!r}")
     options.modes = bool(modes)
-    options.design = _choice("design", design, ("thesis", "robust"))
+    options.design = _choice("design", design, ("thesis", "robust", "modular"))
     if as_frame:
         _pandas()  # before the run, not after it
     out = _run_interruptibly(options)
@@ -285,7 +285,8 @@ def robustness_draw(draw: int, seed: int = DEFAULT_STUDY_SEED, spread: float = 0
     physical parameter uniform within ±spread of Table 4.2, drawn from ``seed + draw`` (the
     draw is the same whichever others run, and wherever); step and sine under the thesis
     design (adaptive and γ = 0) and PID, continuous; with ``sampled`` also the robust design
-    and PID at 5 kHz with sensor noise. The runs go one after the other in this thread."""
+    (continuous, and at 5 kHz with sensor noise), the modular design and PID at 5 kHz with sensor
+    noise. The runs go one after the other in this thread."""
     draw = _integer("draw", draw, 0, _MAX_DRAWS - 1)
     seed, spread, sampled = _draw_settings(seed, spread, sampled)
     return _core.robustness_draw(draw, seed, spread, sampled)

@@ -16,6 +16,7 @@
 #include "backstep/ehss/model.hpp"
 #include "backstep/ehss/plant.hpp"
 #include "backstep/lyapunov.hpp"
+#include "backstep/parameter_identifier.hpp"
 #include "backstep/reference.hpp"
 #include "backstep/sim/closed_loop.hpp"
 #include "backstep/scenarios/ehss_closed_loop.hpp"
@@ -24,6 +25,7 @@
 #include "backstep/sim/observed_controller.hpp"
 #include "backstep/sim/metrics.hpp"
 #include "backstep/sim/sampled_controller.hpp"
+#include "backstep/sim/sampled_modular_controller.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 #include "backstep/tuning_controller.hpp"
 
@@ -130,6 +132,27 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
     if (!all_of(r.process_noise, non_negative))
       return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
   }
+  if (s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions) {
+    const EhssModularTuning& m = s.modular;
+    if (!std::all_of(m.kappa_x.begin(), m.kappa_x.end(), [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.modular.kappa_x", "nonlinear damping must be >= 0 and finite");
+    if (!(m.filter_rate_rad_s > 0.0) || !std::isfinite(m.filter_rate_rad_s))
+      return problem("controller.modular.filter_rate_rad_s", "the identifier's filter rate must be positive and finite");
+    if (!(m.prior_sd >= 0.0) || !std::isfinite(m.prior_sd))
+      return problem("controller.modular.prior_sd", "the prior's standard deviation must be >= 0 and finite");
+    if (!(m.drift_per_s >= 0.0) || !std::isfinite(m.drift_per_s))
+      return problem("controller.modular.drift_per_s", "the parameters' drift intensity must be >= 0 and finite");
+    if (!(m.equation_sd_factor > 0.0) || !std::isfinite(m.equation_sd_factor))
+      return problem("controller.modular.equation_sd_factor", "the equation error factor must be positive and finite");
+    if (!(m.box >= 1.0) || !std::isfinite(m.box))
+      return problem("controller.modular.box", "the estimates' box factor must be >= 1 and finite");
+    if (m.state_filter && !std::all_of(s.robust.process_noise.begin(), s.robust.process_noise.end(),
+                                       [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
+    if (!s.sampling.sampled())
+      return problem("controller.design",
+                     "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
+  }
   if (!(s.spool_command_limit_m >= 0.0) || !std::isfinite(s.spool_command_limit_m))
     return problem("controller.spool_command_limit_m", "spool command limit must be >= 0 and finite (0 = none)");
   const std::pair<double, const char*> plant_effects[] = {
@@ -150,10 +173,11 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
                    "measurement noise needs a sample rate (the continuous controller reads the exact state)");
   if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
     return problem("modes_interval_s", "modes interval must be >= 0 and finite");
-  if (s.modes_interval_s > 0.0 && (sampling.sampled() || s.controller_kind == EhssControllerKind::pid))
+  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+  if (s.modes_interval_s > 0.0 && ((sampling.sampled() && !modular) || s.controller_kind == EhssControllerKind::pid))
     return problem("modes_interval_s",
                    "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
-                   "tuning-function controller");
+                   "tuning-function controller (or the modular design, whose sampled law it linearizes)");
   if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
     return problem("sampling.noise_scale", "noise scale must be >= 0 and finite");
   for (double channel : sampling.noise_channel_scale)
@@ -363,7 +387,7 @@ class AdaptiveRowWriter {
         rows_(s, s.sampling.sampled() ? with_sampled_columns(ehss_trace_columns()) : ehss_trace_columns(),
               sink, result, metrics) {
     // V needs the true parameters (in the model's coordinates) and Γ positive definite.
-    if (s.gamma > 0.0) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
+    if (s.gamma > 0.0 && s.design != EhssDesign::modular) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
   }
 
   /// One row; u_m is the applied spool command. Returns the index of the next column.
@@ -466,6 +490,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
   EhssRunResult result;
   RunMetrics metrics(s);
   AdaptiveRowWriter<Controller> writer(s, controller, model, generic, sink, result, metrics);
+  double next_modes_time = 0.0;
   using Loop = decltype(loop);
   auto write_row = [&](const typename Loop::Snapshot& snapshot, const Dsp& held) {
     const double u_m = model.spool_command_m(snapshot.applied_command);
@@ -474,10 +499,49 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
     write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
                           model.to_physical(snapshot.measured));
     writer.finish(snapshot.t, u_m);
+    // The modular design's law with the estimates of this moment held: its modes and the
+    // largest sample period at which it stays stable (the identifier is stable at any period).
+    if (s.modes_interval_s > 0.0 && snapshot.t >= next_modes_time) {
+      const auto frozen = make_closed_loop(controller, make_plant(s), model);
+      const auto y = frozen.pack(snapshot.x, held.theta_hat(), held.rho_hat());
+      EhssModeSample sample = mode_sample(snapshot.t, sim::linearized_modes(frozen, snapshot.t, y));
+      sample.sampled_max_stable_period_s =
+          sim::SampledLinearization(controller, frozen.plant_field(), snapshot.x, held.theta_hat(), held.rho_hat(),
+                                    snapshot.t)
+              .largest_stable_period(1e-9, 1e-2, 73);
+      result.modes.push_back(sample);
+      next_modes_time += s.modes_interval_s;
+    }
   };
   const ControllerModel::State x0 = model.to_model(ehss::PhysicalState::Zero());
   run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row)); });
   return result;
+}
+
+// The modular design's identifier: ϑ = [θ; b2, b3, b5] around the nominal values, the
+// sensors' σ through the filters' high pass as each step's equation error.
+ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, const ControllerModel& model) {
+  const EhssModularTuning& tuning = s.modular;
+  const ControllerModel::Parameters nominal = model.nominal_parameters();
+  ParameterIdentifier<ControllerModel>::ParameterVector magnitude;
+  magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
+  ParameterIdentifier<ControllerModel>::Options options;
+  options.filter_rate = tuning.filter_rate_rad_s;
+  options.prior_sd = s.gamma * tuning.prior_sd * magnitude;
+  options.drift_intensity = s.gamma * s.gamma * tuning.drift_per_s * magnitude.cwiseAbs2();
+  // Never below the default σ's: the factor also covers the model's own errors, which do not
+  // shrink with the noise (trusting quieter sensors more let those errors into the estimates).
+  const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
+                                    (s.sampling.noise ? std::max(1.0, s.sampling.noise_scale) : 1.0);
+  options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
+  ParameterIdentifier<ControllerModel>::ParameterVector centre;
+  centre << nominal.theta, nominal.b;
+  for (int j = 0; j < centre.size(); ++j) {
+    const double a = centre(j) / tuning.box, b = centre(j) * tuning.box;
+    options.lower(j) = std::min(a, b);
+    options.upper(j) = std::max(a, b);
+  }
+  return ParameterIdentifier<ControllerModel>(model, options, nominal);
 }
 
 template <class Controller>
@@ -488,6 +552,14 @@ EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
   sim::SampledTuningController<Controller> dsp(controller, nominal.extended_theta(), nominal.rho(),
                                                1.0 / s.sampling.sample_rate_hz);
   if constexpr (std::is_same_v<Controller, GenericController>) {
+    if (s.design == EhssDesign::modular) {
+      std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
+      if (s.modular.state_filter) filter.emplace(make_filter(s, model));
+      return run_sampled_dsp(s, controller,
+                             sim::SampledModularController<Controller>(controller, make_identifier(s, model),
+                                                                       make_sampled_options(s, model), std::move(filter)),
+                             model, generic, sink);
+    }
     if (s.design == EhssDesign::robust)
       return run_sampled_dsp(s, controller, sim::ObservedSampledController<Controller>(std::move(dsp), make_filter(s, model)),
                              model, generic, sink);
@@ -684,15 +756,15 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   const ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const AnyReference reference = model_reference(s.reference_case, model.scaling().length_m);
   if (s.controller_kind == EhssControllerKind::pid) return run_pid(s, model, reference, sink);
-  const EhssGains gains = s.design == EhssDesign::robust
-                              ? robust_design_gains(s.c, s.gamma, model.nominal_parameters(), s.robust)
-                              : normalized_gains(s.c, s.gamma, model.nominal_parameters());
+  const EhssGains gains = s.design == EhssDesign::robust    ? robust_design_gains(s.c, s.gamma, model.nominal_parameters(), s.robust)
+                          : s.design == EhssDesign::modular ? modular_design_gains(s.c, s.modular)
+                                                            : normalized_gains(s.c, s.gamma, model.nominal_parameters());
   const GenericController generic(model, reference, gains);
   auto run = [&](const auto& controller) {
     return s.sampling.sampled() ? run_sampled(s, controller, model, generic, sink)
                                 : run_continuous(s, controller, model, generic, sink);
   };
-  if (s.controller_path == ControllerPath::dual_numbers || s.design == EhssDesign::robust) return run(generic);
+  if (s.controller_path == ControllerPath::dual_numbers || s.design != EhssDesign::thesis) return run(generic);
   return run(ehss::FastController(model, reference, gains));
 }
 
