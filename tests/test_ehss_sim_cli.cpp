@@ -592,7 +592,27 @@ TEST_F(EhssSimCli, SampledRunAddsTheMeasuredColumnsAndRerunsByteIdentically) {
   EXPECT_EQ(a.substr(0, a.find('\n')),
             "t,y_r,x_L,v_L,P_L,x_v,v_v,u,e,z1,z2,z3,z4,z5,V,Q,theta1_hat,theta2_hat,theta3_hat,"
             "theta4_hat,theta5_hat,theta6_hat,b2_hat,b3_hat,rho2_hat,rho3_hat,rho5_hat,"
-            "u_computed,x_L_meas,v_L_meas,P_L_meas,x_v_meas,v_v_meas");
+            "u_computed,x_L_meas,P_L_meas,x_v_meas");  // the default sensors: x_L, P_L, x_v
+}
+
+TEST_F(EhssSimCli, SensorsFlagChoosesTheMeasuredColumnsAndRefusesBadListsNamingTheFlag) {
+  const std::string sampled = "--case sine --duration 0.02 --gamma 0 --sample-rate 5000 ";
+  ASSERT_EQ(run(sampled + "--sensors all --out all.csv", folder_).exit_code, 0);
+  const std::string all = read_file(folder_ / "all.csv");
+  EXPECT_NE(all.substr(0, all.find('\n')).find("u_computed,x_L_meas,v_L_meas,P_L_meas,x_v_meas,v_v_meas"),
+            std::string::npos);
+  for (const char* bad : {"x_L,speed", "x_L,x_L", "", "P_L,x_v"}) {
+    const Result r = run(sampled + "--sensors '" + bad + "' --out bad.csv", folder_);
+    EXPECT_EQ(r.exit_code, 2) << bad;
+    EXPECT_NE(r.err.find("--sensors"), std::string::npos) << bad << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(folder_ / "bad.csv")) << bad;
+  }
+  const Result modular = run(sampled + "--design modular --sensors x_L,x_v --out bad.csv", folder_);
+  EXPECT_EQ(modular.exit_code, 2);
+  EXPECT_NE(modular.err.find("--sensors"), std::string::npos) << modular.err;
+  const Result oracle = run(sampled + "--estimates true --out bad.csv", folder_);
+  EXPECT_EQ(oracle.exit_code, 2);
+  EXPECT_NE(oracle.err.find("--estimates"), std::string::npos) << oracle.err;
 }
 
 TEST_F(EhssSimCli, ADivergingSampledRunExitsThreeWithTheReasonAndKeepsItsRows) {

@@ -140,11 +140,14 @@ TEST(EhssSimulation, TooFewStepsEndsAsAFailureThatNamesTheTime) {
 
 // ---- sampled data ----
 
+// The idealized rig of the sampled-data studies: every state measured, no quantization.
 EhssScenario sampled_step(double rate_hz, double gamma, double duration_s) {
   EhssScenario s = EhssScenario::defaults(EhssCase::step);
   s.gamma = gamma;
   s.simulation.duration_s = duration_s;
   s.sampling.sample_rate_hz = rate_hz;
+  s.sampling.sensors = kEveryEhssSensor;
+  s.sampling.position_resolution_m = 0.0;
   return s;
 }
 
@@ -423,12 +426,21 @@ void expect_estimates_in_modular_box(const MemoryTrace& trace, const EhssScenari
   EXPECT_GT(moved, 0.01) << "the estimates never moved: the identifier did nothing";
 }
 
-EhssScenario modular_scenario(EhssCase c, double rate_hz, bool noise) {
+// The modular design on the rig as a drive has it: x_L (1 µm resolution), P_L and x_v.
+EhssScenario modular_on_drive_sensors(EhssCase c, double rate_hz, bool noise) {
   EhssScenario s = EhssScenario::defaults(c);
   s.design = EhssDesign::modular;
   s.sampling.sample_rate_hz = rate_hz;
   s.sampling.noise = noise;
   s.sampling.seed = 1;
+  return s;
+}
+
+// The idealized rig of issue 12's goals: every state measured, no quantization.
+EhssScenario modular_scenario(EhssCase c, double rate_hz, bool noise) {
+  EhssScenario s = modular_on_drive_sensors(c, rate_hz, noise);
+  s.sampling.sensors = kEveryEhssSensor;
+  s.sampling.position_resolution_m = 0.0;
   return s;
 }
 
@@ -495,6 +507,94 @@ TEST(EhssModularDesign, ContinuousRunIsRefusedNamingTheDesign) {
   s.modular.filter_rate_rad_s = -1.0;
   ASSERT_TRUE(find_ehss_scenario_problem(s).has_value());
   EXPECT_EQ(find_ehss_scenario_problem(s)->field, "controller.modular.filter_rate_rad_s");
+}
+
+// ---- the rig as a drive has it: sensors x_L, P_L, x_v ----
+
+TEST(EhssDriveSensors, ModularStepMeetsItsGoalWithoutVelocitySensors) {
+  MemoryTrace trace;
+  const EhssScenario s = modular_on_drive_sensors(EhssCase::step, 5e3, true);
+  const EhssRunResult r = run_ehss_simulation(s, trace);
+  ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  EXPECT_LE(r.max_abs_error_m, 5e-4);
+  expect_estimates_in_modular_box(trace, s);
+  EXPECT_THROW(trace.column("v_L_meas"), std::exception) << "v_L has no sensor";
+  EXPECT_NO_THROW(trace.column("P_L_meas"));
+  EXPECT_GT(max_abs_column(trace, "b3_sd"), 0.0);
+  ASSERT_EQ(r.estimates.size(), 9u);
+  for (const EhssEstimateSummary& e : r.estimates) {
+    EXPECT_TRUE(std::isfinite(e.value) && std::isfinite(e.sd) && e.sd > 0.0) << e.name;
+    EXPECT_TRUE(std::isfinite(e.truth)) << e.name;
+  }
+}
+
+TEST(EhssDriveSensors, ModularDesignCompletesBothCasesAtTwoKilohertz) {
+  for (const EhssCase c : {EhssCase::step, EhssCase::sine}) {
+    MemoryTrace trace;
+    const EhssRunResult r = run_ehss_simulation(modular_on_drive_sensors(c, 2e3, true), trace);
+    ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  }
+}
+
+TEST(EhssDriveSensors, OracleHoldsTheRigsTrueParameters) {
+  EhssScenario s = modular_on_drive_sensors(EhssCase::step, 5e3, true);
+  s.estimates = EhssEstimates::truth;
+  s.simulation.duration_s = 0.5;
+  MemoryTrace trace;
+  const EhssRunResult r = run_ehss_simulation(s, trace);
+  ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  ASSERT_EQ(r.estimates.size(), 9u);
+  for (const EhssEstimateSummary& e : r.estimates) {
+    EXPECT_EQ(e.value, e.truth) << e.name;
+    EXPECT_EQ(e.sd, 0.0) << e.name;
+  }
+  s.design = EhssDesign::robust;
+  ASSERT_TRUE(find_ehss_scenario_problem(s).has_value());
+  EXPECT_EQ(find_ehss_scenario_problem(s)->field, "controller.estimates");
+}
+
+TEST(EhssDriveSensors, SensorSetsTheDesignCannotRunOnAreRefusedNamingTheField) {
+  EhssScenario s = modular_on_drive_sensors(EhssCase::step, 5e3, true);
+  s.sampling.sensors = {true, false, false, true, false};  // no P_L
+  ASSERT_TRUE(find_ehss_scenario_problem(s).has_value());
+  EXPECT_EQ(find_ehss_scenario_problem(s)->field, "sampling.sensors");
+  s.sampling.sensors = {false, true, true, true, true};  // no position
+  s.design = EhssDesign::robust;
+  ASSERT_TRUE(find_ehss_scenario_problem(s).has_value());
+  EXPECT_EQ(find_ehss_scenario_problem(s)->field, "sampling.sensors");
+  s.sampling.sensors = {true, false, true, false, false};  // the robust design's filter estimates x_v
+  EXPECT_FALSE(find_ehss_scenario_problem(s).has_value());
+}
+
+// A spool that reaches its stroke limit: the identifier learns nothing from the saturated
+// samples, the command is held within the stroke, and the run completes where PID does.
+EhssRunResult with_stroke(EhssScenario s, double stroke_m) {
+  s.spool_stroke_limit_m = stroke_m;
+  MemoryTrace trace;
+  return run_ehss_simulation(s, trace);
+}
+
+TEST(EhssSaturation, ModularDesignCompletesTheStepOnAOneMillimetreStrokeAndSettles) {
+  const EhssRunResult modular = with_stroke(modular_on_drive_sensors(EhssCase::step, 5e3, true), 1e-3);
+  ASSERT_TRUE(modular.outcome.completed) << modular.outcome.failure;
+  for (const EhssEstimateSummary& e : modular.estimates) EXPECT_FALSE(e.at_bound) << e.name;
+  EXPECT_LE(modular.final_abs_error_m, 1e-4);
+  EhssScenario pid = modular_on_drive_sensors(EhssCase::step, 5e3, true);
+  pid.controller_kind = EhssControllerKind::pid;
+  const EhssRunResult baseline = with_stroke(pid, 1e-3);
+  ASSERT_TRUE(baseline.outcome.completed) << baseline.outcome.failure;
+  EXPECT_LE(modular.max_abs_error_m, baseline.max_abs_error_m);
+}
+
+TEST(EhssSaturation, ModularDesignCompletesTheSineOnAThirdOfAMillimetreStroke) {
+  const EhssRunResult modular = with_stroke(modular_on_drive_sensors(EhssCase::sine, 5e3, true), 3e-4);
+  ASSERT_TRUE(modular.outcome.completed) << modular.outcome.failure;
+  for (const EhssEstimateSummary& e : modular.estimates) EXPECT_FALSE(e.at_bound) << e.name;
+  EhssScenario pid = modular_on_drive_sensors(EhssCase::sine, 5e3, true);
+  pid.controller_kind = EhssControllerKind::pid;
+  const EhssRunResult baseline = with_stroke(pid, 3e-4);
+  ASSERT_TRUE(baseline.outcome.completed) << baseline.outcome.failure;
+  EXPECT_LE(modular.max_abs_error_m, baseline.max_abs_error_m);
 }
 
 }  // namespace

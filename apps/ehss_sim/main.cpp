@@ -141,6 +141,20 @@ CLI::Validator string_value() {
       "");
 }
 
+// "x_L,P_L,x_v" or "all": the library's parse_ehss_sensors judges it.
+CLI::Validator sensor_list() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        try {
+          (void)backstep::sim::parse_ehss_sensors(text);
+        } catch (const std::invalid_argument& e) {
+          return e.what();
+        }
+        return {};
+      },
+      "");
+}
+
 std::string format_real(double value) {
   std::ostringstream text;
   text << value;
@@ -258,6 +272,9 @@ struct Options {
   double spool_limit_m = 0.0;
   std::string modes_out;
   std::string design = "thesis";
+  std::string sensors = "x_L,P_L,x_v";
+  double position_resolution_m = 1e-6;
+  std::string estimates = "identified";
   std::string scenario_path;
   bool print_scenario = false;
 };
@@ -464,6 +481,17 @@ int run_command_line(int argc, char** argv) {
       ->check(kText);
   app.add_option("--spool-limit", o.spool_limit_m, "Saturate the spool command at ±M metres (absent: none)")
       ->check(kPositive);
+  app.add_option("--sensors", o.sensors,
+                 "States a sampled controller reads, comma-separated from x_L,v_L,P_L,x_v,v_v, or all; the "
+                 "Kalman filter estimates the rest")
+      ->check(kText)->check(sensor_list())->capture_default_str();
+  app.add_option("--position-resolution", o.position_resolution_m,
+                 "Resolution of the position sensor in m (an encoder's count; 0 = none), sampled runs")
+      ->check(kNonNegative)->capture_default_str();
+  app.add_option("--estimates", o.estimates,
+                 "The modular design's parameters: identified (its identifier), or true (the oracle baseline: "
+                 "the law reads the rig's true parameters, nothing adapts)")
+      ->check(kText)->check(CLI::IsMember({"identified", "true"}))->capture_default_str();
 
   app.add_option("--scenario", o.scenario_path,
                  "Read the scenario from this TOML file (docs/scenario-files.md): rig, nominal model, design, "
@@ -539,6 +567,11 @@ int run_command_line(int argc, char** argv) {
     if (given("--seed")) scenario.sampling.seed = o.seed;
     if (given("--delay-samples")) scenario.sampling.delay_samples = o.delay_samples;
     if (given("--spool-limit")) scenario.spool_command_limit_m = o.spool_limit_m;
+    if (given("--sensors")) scenario.sampling.sensors = backstep::sim::parse_ehss_sensors(o.sensors);
+    if (given("--position-resolution")) scenario.sampling.position_resolution_m = o.position_resolution_m;
+    if (given("--estimates"))
+      scenario.estimates = o.estimates == "true" ? backstep::sim::EhssEstimates::truth
+                                                 : backstep::sim::EhssEstimates::identified;
     if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::sim::kModesInterval_s;
     if (const auto rows = backstep::sim::find_row_limit_problem(scenario, o.max_rows))
       throw CLI::ValidationError("--max-rows", *rows);
@@ -633,6 +666,12 @@ int run_command_line(int argc, char** argv) {
                o.out.c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
                result.peak_abs_u_m, stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
                result.wall_time_s);
+  if (!result.estimates.empty()) {
+    std::fputs("  estimates at the end (per unit): value ± σ [the rig's value]\n", stderr);
+    for (const auto& e : result.estimates)
+      std::fprintf(stderr, "    %-6s %+.5e ± %.2e [%+.5e]%s\n", e.name.c_str(), e.value, e.sd, e.truth,
+                   e.at_bound ? " on its bound" : "");
+  }
   return 0;
 }
 

@@ -14,10 +14,24 @@
 // gradient law, whose gain bounds the period), with a prior covariance that states how far the
 // nominal values may be off and an equation noise that states how noisy y_i is. Estimates are
 // clamped into a box after each update.
+//
+// Unmeasured states. When a state x_j has no sensor, the regressions move to filters of
+// relative degree two, λ²/(s + λ)², on the measured states (the swapping filters of KKK 1995
+// ch. 6): every state is first passed through λ/(s + λ), x̂ = F x, which for an unmeasured x_j
+// whose step j−1 is a known integrator (ẋ_{j−1} = β x_j, β constant, b_{j−1} known, φ_{j−1} = 0,
+// x_{j−1} measured) is the filtered derivative x̂_j = λ(x_{j−1} − F x_{j−1})/β, and the
+// regression above then runs on x̂ in place of x. Where ψ_i is linear in the state that is the
+// exact swapping identity F²ẋ_i = F²k_i + (F²ψ_i)ᵀϑ; a nonlinear ψ_i is evaluated at F x instead
+// of being filtered itself, an error of second order in 1/λ (docs/identification.md).
+//
+// Samples the model cannot explain (an input at a limit the model does not describe) are kept
+// out: update(..., informative = false) advances the filters but skips the least-squares step,
+// and so do the samples after it until the filters' memory of it has decayed below 1 %.
 #pragma once
 
 #include <algorithm>
 #include <array>
+#include <limits>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -62,6 +76,9 @@ class ParameterIdentifier {
     /// side of 0 given by the known sign.
     ParameterVector lower = ParameterVector::Constant(-std::numeric_limits<double>::infinity());
     ParameterVector upper = ParameterVector::Constant(std::numeric_limits<double>::infinity());
+    /// Which states are measured. An unmeasured state must follow a known integrator step from
+    /// a measured one (see the file comment); the constructor checks it.
+    std::array<bool, n> measured = every_state<n>();
   };
 
   /// Throws std::invalid_argument naming the first option that is wrong, or initial estimates
@@ -69,6 +86,12 @@ class ParameterIdentifier {
   ParameterIdentifier(Plant plant, const Options& options, const Parameters& initial)
       : plant_(std::move(plant)), options_(options) {
     validate();
+    for (int j = 0; j < n; ++j) {
+      if (options_.measured[j]) continue;
+      const double gain = known_integrator_gain(j);
+      integrator_gain_[j - 1] = gain;
+      reconstructs_ = true;
+    }
     estimate_.template head<p>() = initial.theta;
     estimate_.template tail<r>() = initial.b;
     if (!estimate_.allFinite())
@@ -80,33 +103,37 @@ class ParameterIdentifier {
     covariance_ = options_.prior_sd.cwiseAbs2().asDiagonal();
   }
 
-  /// One sample: `x` measured at this sample, `u_held` the input applied since the previous
-  /// sample, `period` the time since it. The first call only initializes the filters.
-  void update(const StateVector& x, double u_held, double period) {
+  /// One sample: `x` measured at this sample (entries of unmeasured states are not read),
+  /// `u_held` the input applied since the previous sample, `period` the time since it;
+  /// `informative = false` for a sample the model cannot explain (see the file comment). The
+  /// first call only initializes the filters (from rest in the unmeasured states).
+  void update(const StateVector& x, double u_held, double period, bool informative = true) {
+    for (int i = 0; i < n; ++i)
+      if (options_.measured[i] && !std::isfinite(x(i)))
+        throw std::invalid_argument("ParameterIdentifier::update: measured state " + std::to_string(i + 1) +
+                                    " is not finite");
     if (!initialized_) {
-      filtered_x_ = x;
-      filtered_known_.setZero();
-      filtered_regressor_.setZero();
-      previous_x_ = x;
-      initialized_ = true;
+      initialize(x, u_held);
       return;
     }
     if (!(period > 0.0) || !std::isfinite(period))
       throw std::invalid_argument("ParameterIdentifier::update: the period must be positive and finite");
-    // Trapezoidal filter s^f_{k+1} = a s^f_k + g (s_k + s_{k+1}) of λ/(s + λ).
     const double half = 0.5 * options_.filter_rate * period;
-    const double a = (1.0 - half) / (1.0 + half), g = half / (1.0 + half);
-    StepTerms before, after;
-    terms(previous_x_, u_held, before);
-    terms(x, u_held, after);
-    filtered_x_ = a * filtered_x_ + g * (previous_x_ + x);
-    filtered_known_ = a * filtered_known_ + g * (before.known + after.known);
-    filtered_regressor_ = a * filtered_regressor_ + g * (before.regressor + after.regressor);
-    previous_x_ = x;
+    const Trapezoid filter{(1.0 - half) / (1.0 + half), half / (1.0 + half)};
+    if (reconstructs_) {
+      const double u_before = prefiltered_u_;
+      prefilter(x, u_held, filter);
+      regress(prefiltered_x_, u_before, prefiltered_u_, filter);
+    } else {
+      regress(x, u_held, u_held, filter);  // the held input over the whole period
+    }
 
-    regression_.y = options_.filter_rate * (x - filtered_x_) - filtered_known_;
-    regression_.regressor = filtered_regressor_;
-
+    if (!informative) excluded_samples_ = static_cast<long>(std::ceil(filter_memory() / period));
+    if (excluded_samples_ > 0) {
+      --excluded_samples_;
+      ++skipped_samples_;
+      return;
+    }
     covariance_.diagonal() += period * options_.drift_intensity;
     for (int i = 0; i < n; ++i) {
       const auto psi = filtered_regressor_.col(i);
@@ -141,6 +168,13 @@ class ParameterIdentifier {
   }
   const ParameterVector& estimate() const { return estimate_; }
   const ParameterMatrix& covariance() const { return covariance_; }
+  /// σ of each estimate, √diag(P): what the least-squares fit claims, given equation_sd.
+  ParameterVector standard_deviation() const { return covariance_.diagonal().cwiseMax(0.0).cwiseSqrt(); }
+  /// Whether the regressions run on λ²/(s + λ)² filters (some state is unmeasured).
+  bool reconstructs_unmeasured_states() const { return reconstructs_; }
+  /// Samples whose least-squares step was skipped (not informative, or within the filters'
+  /// memory of one that was not).
+  long skipped_samples() const { return skipped_samples_; }
   const Options& options() const { return options_; }
   const Plant& plant() const { return plant_; }
 
@@ -149,6 +183,56 @@ class ParameterIdentifier {
     StateVector known;
     Eigen::Matrix<double, m, n> regressor;  // column i: ψ_i
   };
+  // s^f_{k+1} = a s^f_k + g (s_k + s_{k+1}): the trapezoidal rule for λ/(s + λ).
+  struct Trapezoid {
+    double a, g;
+  };
+
+  void initialize(const StateVector& x, double u_held) {
+    StateVector start = x;
+    for (int j = 0; j < n; ++j)
+      if (!options_.measured[j]) start(j) = 0.0;
+    previous_measured_ = start;
+    prefiltered_x_ = start;
+    prefiltered_u_ = u_held;
+    filtered_x_ = start;
+    filtered_known_.setZero();
+    filtered_regressor_.setZero();
+    previous_x_ = start;
+    initialized_ = true;
+  }
+
+  // x̂ = F x on the measured states, the filtered derivative of the predecessor on the others.
+  void prefilter(const StateVector& x, double u_held, const Trapezoid& f) {
+    StateVector measured = x;
+    for (int j = 0; j < n; ++j)
+      if (!options_.measured[j]) measured(j) = 0.0;
+    prefiltered_x_ = f.a * prefiltered_x_ + f.g * (previous_measured_ + measured);
+    prefiltered_u_ = f.a * prefiltered_u_ + f.g * (u_held + u_held);
+    previous_measured_ = measured;
+    for (int j = 0; j < n; ++j)
+      if (!options_.measured[j])
+        prefiltered_x_(j) = options_.filter_rate * (measured(j - 1) - prefiltered_x_(j - 1)) / integrator_gain_[j - 1];
+  }
+
+  // The trapezoidal λ/(s + λ) of the state, the known terms and the regressors, and the
+  // regressions y_i = λ(x_i − x_i^f) − k_i^f = ψ_i^fᵀϑ, on `signal` (x, or x̂), the input
+  // u_before at the previous sample and u at this one.
+  void regress(const StateVector& signal, double u_before, double u, const Trapezoid& f) {
+    StepTerms before, after;
+    terms(previous_x_, u_before, before);
+    terms(signal, u, after);
+    filtered_x_ = f.a * filtered_x_ + f.g * (previous_x_ + signal);
+    filtered_known_ = f.a * filtered_known_ + f.g * (before.known + after.known);
+    filtered_regressor_ = f.a * filtered_regressor_ + f.g * (before.regressor + after.regressor);
+    previous_x_ = signal;
+    regression_.y = options_.filter_rate * (signal - filtered_x_) - filtered_known_;
+    regression_.regressor = filtered_regressor_;
+  }
+
+  // Time for the filters' impulse response to fall below 1 % of its peak: e^{−λt} = 0.01 for
+  // λ/(s + λ), (1 + λt)e^{−λt} = 0.01 for λ²/(s + λ)².
+  double filter_memory() const { return (reconstructs_ ? 6.64 : 4.61) / options_.filter_rate; }
 
   void terms(const StateVector& x, double u, StepTerms& out) const {
     std::array<double, n> xs{};
@@ -198,6 +282,30 @@ class ParameterIdentifier {
         fail("equation_sd(" + std::to_string(i) + ") must be positive and finite");
   }
 
+  // β of step j − 1, which must be a known integrator from a measured state into the unmeasured
+  // x_j: checked at a few states (β the same constant, φ zero), the structure a kinematic chain
+  // (position → velocity, spool → spool velocity) has.
+  double known_integrator_gain(int j) const {
+    auto fail = [j](const std::string& why) {
+      throw std::invalid_argument("ParameterIdentifier: state " + std::to_string(j + 1) +
+                                  " is not measured, but " + why);
+    };
+    if (j == 0) fail("the first state must be measured");
+    if (!options_.measured[j - 1]) fail("state " + std::to_string(j) + " before it is not measured either");
+    if (Structure::is_unknown(j - 1)) fail("the b of step " + std::to_string(j) + " before it is unknown");
+    std::array<double, n> probe{};
+    const double gain = plant_.beta(j - 1, probe);
+    for (int trial = 0; trial < 3; ++trial) {
+      for (int k = 0; k < n; ++k) probe[k] = 1e-2 * (trial + 1) * (k + 1) * (trial == 1 ? -1.0 : 1.0);
+      const std::array<double, p> phi = plant_.phi(j - 1, probe);
+      const bool integrator = plant_.beta(j - 1, probe) == gain &&
+                              std::all_of(phi.begin(), phi.end(), [](double v) { return v == 0.0; });
+      if (!integrator) fail("step " + std::to_string(j) + " before it is not a known integrator (constant β, φ = 0)");
+    }
+    if (!(gain != 0.0) || !std::isfinite(gain)) fail("the β of step " + std::to_string(j) + " is 0");
+    return gain;
+  }
+
   Plant plant_;
   Options options_;
   ParameterVector estimate_;
@@ -206,8 +314,15 @@ class ParameterIdentifier {
   StateVector filtered_known_ = StateVector::Zero();
   Eigen::Matrix<double, m, n> filtered_regressor_ = Eigen::Matrix<double, m, n>::Zero();
   StateVector previous_x_ = StateVector::Zero();
+  StateVector previous_measured_ = StateVector::Zero();
+  StateVector prefiltered_x_ = StateVector::Zero();  // x̂ = F x (reconstructed where unmeasured)
+  double prefiltered_u_ = 0.0;
+  std::array<double, n> integrator_gain_{};  // β of step j (a known integrator into unmeasured x_{j+1})
   Regression regression_;
+  bool reconstructs_ = false;
   bool initialized_ = false;
+  long excluded_samples_ = 0;
+  long skipped_samples_ = 0;
 };
 
 }  // namespace backstep

@@ -26,6 +26,14 @@
 
 namespace backstep {
 
+/// A measurement selection (one flag per state: has a sensor) that reads all N states.
+template <int N>
+constexpr std::array<bool, N> every_state() {
+  std::array<bool, N> all{};
+  for (auto& entry : all) entry = true;
+  return all;
+}
+
 namespace detail {
 template <class Plant, class = void>
 struct has_theta_first_step : std::false_type {};

@@ -167,6 +167,9 @@ def simulate(
     delay_samples: int = 0,
     spool_limit: Optional[float] = None,
     modes: bool = False,
+    sensors: Union[Sequence[str], str] = "x_L,P_L,x_v",
+    position_resolution: float = 1e-6,
+    estimates: str = "identified",
     as_frame: bool = False,
 ) -> SimulationResult:
     """Simulate the EHSS closed loop, as ``ehss_sim`` does with the same options.
@@ -190,6 +193,10 @@ def simulate(
       delay_samples: computation delay of a sampled run, samples  [--delay-samples]
       spool_limit: saturate the spool command at ±spool_limit m; None: none  [--spool-limit]
       modes: also linearize the continuous loop every 10 ms (result.modes)  [--modes]
+      sensors: states a sampled controller reads, from x_L, v_L, P_L, x_v, v_v (a list or
+        "x_L,P_L,x_v"), or "all"  [--sensors]
+      position_resolution: resolution of the position sensor, m; 0: none  [--position-resolution]
+      estimates: the modular design's parameters, "identified" or "true" (the oracle)  [--estimates]
       as_frame: the trace (and modes) as pandas DataFrames instead of dicts of arrays
 
     Raises InvalidArgument (a ValueError) naming the argument where ``ehss_sim`` exits 2, and
@@ -217,6 +224,14 @@ def simulate(
         raise InvalidArgument("modes", f"modes: must be True or False, got {modes!r}")
     options.modes = bool(modes)
     options.design = _choice("design", design, ("thesis", "robust", "modular"))
+    if isinstance(sensors, str):
+        options.sensors = sensors
+    elif isinstance(sensors, Sequence) and all(isinstance(name, str) for name in sensors):
+        options.sensors = ",".join(sensors)
+    else:
+        raise InvalidArgument("sensors", f"sensors: must be names or a comma-separated text, got {sensors!r}")
+    options.position_resolution = _real("position_resolution", position_resolution)
+    options.estimates = _choice("estimates", estimates, ("identified", "true"))
     if as_frame:
         _pandas()  # before the run, not after it
     out = _run_interruptibly(options)

@@ -275,7 +275,10 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("delay_samples", &EhssRunOptions::delay_samples)
       .def_readwrite("spool_limit", &EhssRunOptions::spool_limit_m)
       .def_readwrite("modes", &EhssRunOptions::modes)
-      .def_readwrite("design", &EhssRunOptions::design);
+      .def_readwrite("design", &EhssRunOptions::design)
+      .def_readwrite("sensors", &EhssRunOptions::sensors)
+      .def_readwrite("position_resolution", &EhssRunOptions::position_resolution_m)
+      .def_readwrite("estimates", &EhssRunOptions::estimates);
 
   py::class_<StopToken>(m, "StopToken", "Stops a running simulate() at its next row")
       .def(py::init<>())

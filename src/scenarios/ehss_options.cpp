@@ -52,6 +52,28 @@ void check_member(const char* option, const std::string& value, std::initializer
 
 }  // namespace
 
+std::array<bool, 5> parse_ehss_sensors(const std::string& text) {
+  if (text == "all") return kEveryEhssSensor;
+  const auto& names = ehss_sensor_names();
+  std::string known;
+  for (const char* name : names) known += (known.empty() ? "" : ",") + std::string(name);
+  std::array<bool, 5> chosen{};
+  std::size_t begin = 0;
+  while (begin <= text.size()) {
+    const std::size_t end = std::min(text.find(',', begin), text.size());
+    const std::string name = text.substr(begin, end - begin);
+    const auto found = std::find_if(names.begin(), names.end(), [&](const char* n) { return name == n; });
+    if (found == names.end())
+      throw std::invalid_argument("expected 'all' or names from " + known + " separated by commas, got '" + name +
+                                  "' in '" + text + "'");
+    const std::size_t index = static_cast<std::size_t>(found - names.begin());
+    if (chosen[index]) throw std::invalid_argument("'" + name + "' is named twice in '" + text + "'");
+    chosen[index] = true;
+    begin = end + 1;
+  }
+  return chosen;
+}
+
 const char* ehss_option_for_field(const std::string& field) {
   static const std::pair<const char*, const char*> options[] = {
       {"controller.c", "gains"},
@@ -62,6 +84,9 @@ const char* ehss_option_for_field(const std::string& field) {
       {"sampling.noise", "noise"},
       {"sampling.noise_scale", "noise-scale"},
       {"sampling.delay_samples", "delay-samples"},
+      {"sampling.sensors", "sensors"},
+      {"sampling.position_resolution_m", "position-resolution"},
+      {"controller.estimates", "estimates"},
       {"simulation.duration_s", "duration"},
       {"simulation.output_step_s", "output-step"},
       {"simulation.cvode.relative_tolerance", "rtol"},
@@ -98,6 +123,14 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   check_non_negative("noise-scale", o.noise_scale);
   check_integer("delay-samples", o.delay_samples, 0, kMaxDelaySamples);
   check_member("design", o.design, {"thesis", "robust", "modular"});
+  std::array<bool, 5> sensors{};
+  try {
+    sensors = parse_ehss_sensors(o.sensors);
+  } catch (const std::invalid_argument& e) {
+    throw EhssOptionError("sensors", e.what());
+  }
+  check_non_negative("position-resolution", o.position_resolution_m);
+  check_member("estimates", o.estimates, {"identified", "true"});
   if (o.spool_limit_m) check_positive("spool-limit", *o.spool_limit_m);
 
   EhssScenario scenario = EhssScenario::defaults(o.reference_case == "step" ? EhssCase::step : EhssCase::sine);
@@ -120,6 +153,9 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
                     : o.design == "modular" ? EhssDesign::modular
                                             : EhssDesign::thesis;
   if (o.modes) scenario.modes_interval_s = kModesInterval_s;
+  scenario.sampling.sensors = sensors;
+  scenario.sampling.position_resolution_m = o.position_resolution_m;
+  scenario.estimates = o.estimates == "true" ? EhssEstimates::truth : EhssEstimates::identified;
 
   // Then how they combine, by the rules ehss_sim applies in the same order.
   if (const auto rows = find_row_limit_problem(scenario, o.max_rows)) throw EhssOptionError("max-rows", *rows);

@@ -40,7 +40,13 @@ struct Reals {
   std::size_t size;
 };
 
-using Target = std::variant<double*, int*, long*, bool*, std::uint64_t*, Reals, Choice>;
+// A key naming a subset of a few words (an array of strings), stored as one flag per word.
+struct Selection {
+  const std::array<const char*, 5>* words;
+  std::array<bool, 5>* chosen;
+};
+
+using Target = std::variant<double*, int*, long*, bool*, std::uint64_t*, Reals, Choice, Selection>;
 
 struct Key {
   std::string name;     // dotted: "plant.mass_kg"
@@ -105,6 +111,9 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   choice(s.design, {"thesis", "robust", "modular"})});
   keys.push_back({"controller.c", "gains c1..c5 (1/s)", reals(s.c)});
   keys.push_back({"controller.gamma", "adaptation rate scale; 0 = no adaptation", &s.gamma});
+  keys.push_back({"controller.estimates",
+                  "identified: the modular design's identifier; true: the oracle, the law reads the rig's true "
+                  "parameters and nothing adapts", choice(s.estimates, {"identified", "true"})});
   keys.push_back({"controller.spool_command_limit_m", "saturation of the spool command (m; 0 = none)",
                   &s.spool_command_limit_m});
 
@@ -135,6 +144,9 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   &mod.equation_sd_factor});
   keys.push_back({"controller.modular.box", "every estimate stays within [1/box, box] x its nominal value (>= 1)",
                   &mod.box});
+  keys.push_back({"controller.modular.saturation_margin",
+                  "a sample with the spool within this fraction of its stroke limit, or the command at its "
+                  "limit, is not used for identification", &mod.saturation_margin});
   keys.push_back({"controller.modular.state_filter",
                   "the law reads the [controller.robust] Kalman filter's state (the identifier: the measurements)",
                   &mod.state_filter});
@@ -154,6 +166,11 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   "factor on each sensor's sigma (x_L, v_L, P_L, x_v, v_v); 0 = that sensor exact",
                   reals(s.sampling.noise_channel_scale)});
   keys.push_back({"sampling.seed", "seed of the noise (0 .. 2^63-1)", &s.sampling.seed});
+  keys.push_back({"sampling.sensors",
+                  "the states a sampled controller reads (of x_L, v_L, P_L, x_v, v_v); the Kalman filter "
+                  "estimates the rest", Selection{&ehss_sensor_names(), &s.sampling.sensors}});
+  keys.push_back({"sampling.position_resolution_m", "resolution of the position sensor (m; 0 = none)",
+                  &s.sampling.position_resolution_m});
 
   SimulationOptions& o = s.simulation;
   keys.push_back({"simulation.duration_s", "simulated time (s)", &o.duration_s});
@@ -216,6 +233,12 @@ std::string format_value(const Target& target) {
       return text + "]";
     }
     std::string operator()(const Choice& c) const { return "\"" + c.words.at(static_cast<std::size_t>(c.get())) + "\""; }
+    std::string operator()(const Selection& c) const {
+      std::string text = "[";
+      for (std::size_t i = 0; i < c.words->size(); ++i)
+        if ((*c.chosen)[i]) text += (text.size() > 1 ? ", \"" : "\"") + std::string((*c.words)[i]) + "\"";
+      return text + "]";
+    }
   };
   return std::visit(Formatter{}, target);
 }
@@ -369,6 +392,27 @@ class Reader {
         const auto found = std::find(c.words.begin(), c.words.end(), text->get());
         if (found == c.words.end()) reader.fail(node.source(), name, "expected " + words + ", got \"" + text->get() + "\"");
         c.set(static_cast<int>(found - c.words.begin()));
+      }
+      void operator()(const Selection& c) const {
+        std::string words;
+        for (const char* w : *c.words) words += (words.empty() ? "\"" : ", \"") + std::string(w) + "\"";
+        const auto* array = node.as_array();
+        if (array == nullptr)
+          reader.fail(node.source(), name, "expected an array of names from " + words + ", got " + type_name(node));
+        std::array<bool, 5> chosen{};
+        for (std::size_t i = 0; i < array->size(); ++i) {
+          const auto* text = array->get(i)->as_string();
+          const auto found = text ? std::find_if(c.words->begin(), c.words->end(),
+                                                 [&](const char* w) { return text->get() == w; })
+                                  : c.words->end();
+          if (found == c.words->end())
+            reader.fail(array->get(i)->source(), name, "expected names from " + words + ", got " +
+                                                           (text ? "\"" + text->get() + "\"" : type_name(*array->get(i))));
+          const std::size_t index = static_cast<std::size_t>(found - c.words->begin());
+          if (chosen[index]) reader.fail(array->get(i)->source(), name, "\"" + text->get() + "\" is named twice");
+          chosen[index] = true;
+        }
+        *c.chosen = chosen;
       }
     };
     std::visit(Setter{*this, node, name}, key.target);

@@ -32,6 +32,15 @@
 namespace backstep::sim {
 namespace {
 
+template <class Dsp, class = void>
+struct has_identifier : std::false_type {};
+template <class Dsp>
+struct has_identifier<Dsp, std::void_t<decltype(std::declval<const Dsp&>().identifier())>> : std::true_type {};
+
+bool runs_modular(const EhssScenario& s) {
+  return s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+}
+
 using ehss::ControllerModel;
 using GenericController = EhssGenericController;
 
@@ -83,6 +92,25 @@ std::optional<std::string> gamma_range_problem(const EhssScenario& s) {
                 "gamma must be 0 or from %.3g to %.3g (Γ = γ·Θ_nom² must stay a finite normal number), got %g",
                 lowest, highest, s.gamma);
   return std::string(text);
+}
+
+bool every_sensor(const std::array<bool, 5>& sensors) {
+  return std::all_of(sensors.begin(), sensors.end(), [](bool measured) { return measured; });
+}
+
+// What the design needs of the sensors of a sampled run (continuous runs read the exact state).
+std::optional<std::string> sensors_problem(const EhssScenario& s) {
+  if (!s.sampling.sampled() || every_sensor(s.sampling.sensors)) return std::nullopt;
+  const auto& sensors = s.sampling.sensors;
+  if (!sensors[0]) return std::string("the load position x_L must be measured (it is the tracked output)");
+  if (s.controller_kind == EhssControllerKind::pid || s.design != EhssDesign::modular) return std::nullopt;
+  if (!sensors[2] || !sensors[3])
+    return std::string("the modular design's identifier needs P_L and x_v measured (v_L and v_v may be missing: "
+                       "it reconstructs them from x_L and x_v)");
+  if (!s.modular.state_filter)
+    return std::string("with a sensor missing the modular design needs its state filter "
+                       "(controller.modular.state_filter = true) to estimate that state");
+  return std::nullopt;
 }
 
 // One rule per field; the field is named as in a scenario file (ehss_scenario_file.hpp).
@@ -149,6 +177,8 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
     if (m.state_filter && !std::all_of(s.robust.process_noise.begin(), s.robust.process_noise.end(),
                                        [](double v) { return v >= 0.0 && std::isfinite(v); }))
       return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
+    if (!(m.saturation_margin >= 0.0) || !(m.saturation_margin < 1.0))
+      return problem("controller.modular.saturation_margin", "the saturation margin must be from 0 to below 1");
     if (!s.sampling.sampled())
       return problem("controller.design",
                      "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
@@ -171,9 +201,9 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
   if (!sampling.sampled() && sampling.noise)
     return problem("sampling.noise",
                    "measurement noise needs a sample rate (the continuous controller reads the exact state)");
+  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
   if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
     return problem("modes_interval_s", "modes interval must be >= 0 and finite");
-  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
   if (s.modes_interval_s > 0.0 && ((sampling.sampled() && !modular) || s.controller_kind == EhssControllerKind::pid))
     return problem("modes_interval_s",
                    "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
@@ -183,6 +213,12 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
   for (double channel : sampling.noise_channel_scale)
     if (!(channel >= 0.0) || !std::isfinite(channel))
       return problem("sampling.noise_channel_scale", "noise channel scales must be >= 0 and finite");
+  if (const auto sensors = sensors_problem(s)) return problem("sampling.sensors", *sensors);
+  if (!(sampling.position_resolution_m >= 0.0) || !std::isfinite(sampling.position_resolution_m))
+    return problem("sampling.position_resolution_m", "the position sensor's resolution must be >= 0 and finite (0 = none)");
+  if (s.estimates == EhssEstimates::truth && !modular)
+    return problem("controller.estimates",
+                   "the oracle (estimates = true) is a baseline of the modular design: set design = modular");
   try {
     s.simulation.validate();
   } catch (const std::invalid_argument& e) {
@@ -245,6 +281,8 @@ sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const Controlle
   if (s.sampling.noise)
     options.noise_sd = model.to_model(s.sampling.noise_scale * default_sensor_noise(model.nominal())).cwiseAbs();
   for (int i = 0; i < 5; ++i) options.noise_sd(i) *= s.sampling.noise_channel_scale[i];
+  options.measured = s.sampling.sensors;
+  options.quantum(0) = model.position_to_model(s.sampling.position_resolution_m);
   options.seed = s.sampling.seed;
   return sim::MeasurementModel<5>(options);
 }
@@ -254,6 +292,10 @@ sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const Contro
   options.sample_period_s = 1.0 / s.sampling.sample_rate_hz;
   options.delay_samples = s.sampling.delay_samples;
   options.command_limit = command_limit_model(s, model);
+  // The modular design's anti-windup: past the stroke a command passes no more flow and only
+  // drives the spool beyond its stop, so the command is limited to the stroke.
+  if (runs_modular(s) && s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
+    options.command_limit = std::min(options.command_limit, s.spool_stroke_limit_m / model.scaling().spool_m);
   return options;
 }
 
@@ -312,8 +354,13 @@ void check_finite(const std::vector<double>& row, const std::vector<std::string>
   }
 }
 
-std::vector<std::string> with_sampled_columns(std::vector<std::string> columns) {
-  for (const std::string& column : ehss_sampled_columns()) columns.push_back(column);
+// A run's columns: `columns`, and when sampled the measurements its sensors take (and, for the
+// modular design, the identified parameters' σ).
+std::vector<std::string> trace_columns(const EhssScenario& s, std::vector<std::string> columns) {
+  if (!s.sampling.sampled()) return columns;
+  for (const std::string& column : ehss_sampled_columns(s.sampling.sensors)) columns.push_back(column);
+  if (runs_modular(s))
+    for (const std::string& column : ehss_modular_columns()) columns.push_back(column);
   return columns;
 }
 
@@ -329,11 +376,51 @@ std::size_t write_plant_columns(std::vector<double>& row, double t, double refer
   return k;
 }
 
-// The sampled columns: u_computed, then the measurements in SI.
-void write_sampled_columns(std::vector<double>& row, std::size_t k, double u_computed_m,
-                           const ehss::PhysicalState& measured) {
+// The sampled columns: u_computed, then the measured states in SI. Returns the next column.
+std::size_t write_sampled_columns(std::vector<double>& row, std::size_t k, double u_computed_m,
+                                  const ehss::PhysicalState& measured, const std::array<bool, 5>& sensors) {
   row[k++] = u_computed_m;
-  for (int i = 0; i < 5; ++i) row[k++] = measured(i);
+  for (int i = 0; i < 5; ++i)
+    if (sensors[i]) row[k++] = measured(i);
+  return k;
+}
+
+// The modular design's columns: σ of each identified parameter, then b̂5.
+template <class Dsp>
+void write_identifier_columns(std::vector<double>& row, std::size_t k, const Dsp& dsp) {
+  if constexpr (has_identifier<Dsp>::value) {
+    const auto sd = dsp.identifier().standard_deviation();
+    for (Eigen::Index j = 0; j < sd.size(); ++j) row[k++] = sd(j);
+    row[k++] = dsp.identifier().estimate()(sd.size() - 1);
+  } else {
+    (void)row, (void)k, (void)dsp;
+  }
+}
+
+// ϑ's names, final values, σ and the rig's true values.
+template <class Dsp>
+std::vector<EhssEstimateSummary> estimate_summaries(const Dsp& dsp, const EhssScenario& s, const ControllerModel& model) {
+  std::vector<EhssEstimateSummary> out;
+  if constexpr (has_identifier<Dsp>::value) {
+    const auto& identifier = dsp.identifier();
+    const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
+    Eigen::Matrix<double, 9, 1> true_values;
+    true_values << truth.theta, truth.b;
+    const char* names[9] = {"theta1", "theta2", "theta3", "theta4", "theta5", "theta6", "b2", "b3", "b5"};
+    for (int j = 0; j < 9; ++j) {
+      EhssEstimateSummary e;
+      e.name = names[j];
+      e.value = identifier.estimate()(j);
+      e.sd = identifier.standard_deviation()(j);
+      e.truth = true_values(j);
+      e.at_bound = identifier.options().prior_sd(j) > 0.0 &&
+                   (e.value <= identifier.options().lower(j) || e.value >= identifier.options().upper(j));
+      out.push_back(e);
+    }
+  } else {
+    (void)dsp, (void)s, (void)model;
+  }
+  return out;
 }
 
 // The trace of a run: its header, each row checked and handed over, the metrics and peaks
@@ -383,9 +470,8 @@ class AdaptiveRowWriter {
   AdaptiveRowWriter(const EhssScenario& s, const Controller& controller, const ControllerModel& model,
                     const GenericController& generic, TraceSink& sink, EhssRunResult& result,
                     RunMetrics& metrics)
-      : controller_(controller), model_(model),
-        rows_(s, s.sampling.sampled() ? with_sampled_columns(ehss_trace_columns()) : ehss_trace_columns(),
-              sink, result, metrics) {
+      : controller_(controller), model_(model), supply_pressure_pa_(s.plant_parameters.supply_pressure_pa),
+        rows_(s, trace_columns(s, ehss_trace_columns()), sink, result, metrics) {
     // V needs the true parameters (in the model's coordinates) and Γ positive definite.
     if (s.gamma > 0.0 && s.design != EhssDesign::modular) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
   }
@@ -395,8 +481,11 @@ class AdaptiveRowWriter {
                     const typename Controller::ThetaVector& theta_hat,
                     const typename Controller::RhoVector& rho_hat, double dissipation_integral,
                     double u_m) {
-    controller_.evaluate(x_model, theta_hat, rho_hat, t, out_);
     const double reference_m = controller_.reference()(t) * model_.scaling().length_m;
+    // A state past the divergence bounds may lie outside the law's domain: judge it first.
+    const ehss::PhysicalState x_physical = model_.to_physical(x_model);
+    check_divergence(t, x_physical(0) - reference_m, x_physical(2), supply_pressure_pa_);
+    controller_.evaluate(x_model, theta_hat, rho_hat, t, out_);
     const double V = lyapunov_ ? lyapunov_->value_from_errors(out_.z, theta_hat, rho_hat)
                                : 0.5 * out_.z.squaredNorm();
     std::vector<double>& row = rows_.row();
@@ -414,6 +503,7 @@ class AdaptiveRowWriter {
  private:
   const Controller& controller_;
   const ControllerModel& model_;
+  double supply_pressure_pa_;
   RowWriter rows_;
   std::optional<LyapunovFunction<ControllerModel, AnyReference>> lyapunov_;
   typename Controller::Output out_;
@@ -470,6 +560,8 @@ sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario&
                                     (s.sampling.noise && s.sampling.noise_scale > 0.0 ? s.sampling.noise_scale : 1.0);
   options.measurement_sd = model.to_model(sigma).cwiseAbs();
   options.initial_sd = options.measurement_sd;
+  options.measured = s.sampling.sensors;
+  options.quantum(0) = model.position_to_model(s.sampling.position_resolution_m);
   const EhssRobustTuning& tuning = s.robust;
   for (int i = 0; i < 5; ++i) options.process_noise_intensity(i) = tuning.process_noise[i];
   // The model's β is real below P_s: keep the pressure estimate within ±95 % of the nominal P_s.
@@ -496,8 +588,9 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
     const double u_m = model.spool_command_m(snapshot.applied_command);
     const std::size_t k = writer.write(snapshot.t, snapshot.x, held.theta_hat(), held.rho_hat(),
                                        snapshot.dissipation_integral, u_m);
-    write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
-                          model.to_physical(snapshot.measured));
+    const std::size_t next = write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
+                                                   model.to_physical(snapshot.measured), s.sampling.sensors);
+    write_identifier_columns(writer.row(), next, held);
     writer.finish(snapshot.t, u_m);
     // The modular design's law with the estimates of this moment held: its modes and the
     // largest sample period at which it stays stable (the identifier is stable at any period).
@@ -515,6 +608,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
   };
   const ControllerModel::State x0 = model.to_model(ehss::PhysicalState::Zero());
   run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row)); });
+  result.estimates = estimate_summaries(loop.controller(), s, model);
   return result;
 }
 
@@ -541,7 +635,27 @@ ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, cons
     options.lower(j) = std::min(a, b);
     options.upper(j) = std::max(a, b);
   }
+  options.measured = s.sampling.sensors;
+  if (s.estimates == EhssEstimates::truth) {
+    // The oracle: the rig's own parameters, held (its box widened to hold them).
+    const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
+    ParameterIdentifier<ControllerModel>::ParameterVector stacked;
+    stacked << truth.theta, truth.b;
+    options.prior_sd.setZero();
+    options.lower = options.lower.cwiseMin(stacked);
+    options.upper = options.upper.cwiseMax(stacked);
+    return ParameterIdentifier<ControllerModel>(model, options, truth);
+  }
   return ParameterIdentifier<ControllerModel>(model, options, nominal);
+}
+
+// |x̄3| (spool, per unit) beyond which the real plant's flow no longer follows the model: the
+// stroke limit less the margin; +∞ elsewhere.
+ControllerModel::State model_limit(const EhssScenario& s, const ControllerModel& model) {
+  ControllerModel::State limit = ControllerModel::State::Constant(std::numeric_limits<double>::infinity());
+  if (s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
+    limit(3) = (1.0 - s.modular.saturation_margin) * s.spool_stroke_limit_m / model.scaling().spool_m;
+  return limit;
 }
 
 template <class Controller>
@@ -557,13 +671,15 @@ EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
       if (s.modular.state_filter) filter.emplace(make_filter(s, model));
       return run_sampled_dsp(s, controller,
                              sim::SampledModularController<Controller>(controller, make_identifier(s, model),
-                                                                       make_sampled_options(s, model), std::move(filter)),
+                                                                       make_sampled_options(s, model), std::move(filter),
+                                                                       model_limit(s, model)),
                              model, generic, sink);
     }
-    if (s.design == EhssDesign::robust)
-      return run_sampled_dsp(s, controller, sim::ObservedSampledController<Controller>(std::move(dsp), make_filter(s, model)),
-                             model, generic, sink);
   }
+  // The filter estimates what the sensors do not read (the robust design always filters).
+  if (s.design == EhssDesign::robust || !every_sensor(s.sampling.sensors))
+    return run_sampled_dsp(s, controller, sim::ObservedSampledController<Controller>(std::move(dsp), make_filter(s, model)),
+                           model, generic, sink);
   return run_sampled_dsp(s, controller, std::move(dsp), model, generic, sink);
 }
 
@@ -616,8 +732,9 @@ class PidLoop {
   std::string no_error_;
 };
 
-// The PID as a DSP runs it: e and ė from the measured state at the sample, ∫e by forward Euler
-// (advanced at each sample by the previous sample's e). Commands in the model's units.
+// The PID as a DSP runs it: e and ė from the measured state at the sample (ė from the
+// backward difference of e when v_L has no sensor), ∫e by forward Euler (advanced at each
+// sample by the previous sample's e). Commands in the model's units.
 class SampledPid {
  public:
   SampledPid(ControllerModel model, AnyReference reference, PidGains gains, double period_s)
@@ -628,8 +745,12 @@ class SampledPid {
     const double length = model_.scaling().length_m;
     const auto reference = reference_derivatives<1>(reference_, t);
     integral_m_s_ += period_ * last_error_m_;
-    last_error_m_ = reference[0] * length - x(0);
-    const double error_rate = reference[1] * length - x(1);
+    const double error = reference[0] * length - x(0);
+    const double error_rate = std::isfinite(x(1)) ? reference[1] * length - x(1)
+                              : started_              ? (error - last_error_m_) / period_
+                                                      : 0.0;
+    last_error_m_ = error;
+    started_ = true;
     return pid_command(gains_, last_error_m_, integral_m_s_, error_rate) / model_.scaling().spool_m;
   }
   double integral_m_s() const { return integral_m_s_; }
@@ -641,14 +762,14 @@ class SampledPid {
   double period_;
   double integral_m_s_ = 0.0;
   double last_error_m_ = 0.0;  // e of the previous sample, integrated at the next one
+  bool started_ = false;
 };
 
 // Rows of the PID's trace: t, y_r, x, u, e, ∫e (and the sampled columns).
 class PidRowWriter {
  public:
   PidRowWriter(const EhssScenario& s, TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
-      : rows_(s, s.sampling.sampled() ? with_sampled_columns(ehss_pid_trace_columns()) : ehss_pid_trace_columns(),
-              sink, result, metrics) {}
+      : rows_(s, trace_columns(s, ehss_pid_trace_columns()), sink, result, metrics) {}
   std::size_t write(double t, double reference_m, const ehss::PhysicalState& x, double u_m,
                     double integral_m_s) {
     std::size_t k = rows_.write_plant(t, reference_m, x, u_m);
@@ -690,7 +811,7 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
     const double u_m = model.spool_command_m(snapshot.applied_command);
     const std::size_t k = writer.write(snapshot.t, reference(snapshot.t) * length, x, u_m, held.integral_m_s());
     write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
-                          model.to_physical(snapshot.measured));
+                          model.to_physical(snapshot.measured), s.sampling.sensors);
     writer.finish(snapshot.t, u_m);
   };
   const ControllerModel::State x0 = ControllerModel::State::Zero();
@@ -712,8 +833,21 @@ PidGains PidGains::tuned_for(const ehss::PhysicalParameters& nominal) {
   return gains;
 }
 
-std::vector<std::string> ehss_sampled_columns() {
-  return {"u_computed", "x_L_meas", "v_L_meas", "P_L_meas", "x_v_meas", "v_v_meas"};
+const std::array<const char*, 5>& ehss_sensor_names() {
+  static const std::array<const char*, 5> names{"x_L", "v_L", "P_L", "x_v", "v_v"};
+  return names;
+}
+
+std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors) {
+  std::vector<std::string> columns{"u_computed"};
+  for (int i = 0; i < 5; ++i)
+    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + "_meas");
+  return columns;
+}
+
+std::vector<std::string> ehss_modular_columns() {
+  return {"theta1_sd", "theta2_sd", "theta3_sd", "theta4_sd", "theta5_sd", "theta6_sd",
+          "b2_sd", "b3_sd", "b5_sd", "b5_hat"};
 }
 
 ehss::PhysicalState default_sensor_noise(const ehss::PhysicalParameters& nominal) {

@@ -2,6 +2,7 @@
 // package's keyword arguments), their defaults, and their validation into an EhssScenario.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -33,8 +34,15 @@ struct EhssRunOptions {
   long long delay_samples = 0;             ///< computation delay of a sampled run (samples)
   std::optional<double> spool_limit_m;     ///< spool command saturation ±M (m); absent: none
   bool modes = false;                      ///< linearize the continuous loop every 10 ms
-  std::string design = "thesis";           ///< "thesis" or "robust"
+  std::string design = "thesis";           ///< "thesis", "robust" or "modular"
+  std::string sensors = "x_L,P_L,x_v";     ///< the states a sampled controller reads, or "all"
+  double position_resolution_m = 1e-6;     ///< position sensor resolution (m); 0: none
+  std::string estimates = "identified";    ///< "identified" or "true" (the modular design's oracle)
 };
+
+/// The sensor selection of a list such as "x_L,P_L,x_v" (names from ehss_sensor_names(), each
+/// once) or "all". Throws std::invalid_argument saying what is wrong.
+std::array<bool, 5> parse_ehss_sensors(const std::string& text);
 
 /// Limits shared by the front ends (the rows': kMaxRowsLimit). γ > 0 beyond these leaves
 /// Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside what a double holds for the

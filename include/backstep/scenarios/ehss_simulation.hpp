@@ -54,6 +54,13 @@ struct EhssSampling {
   /// the Kalman filter is designed for the full default σ × noise_scale whatever these are.
   std::array<double, 5> noise_channel_scale{1.0, 1.0, 1.0, 1.0, 1.0};
   std::uint64_t seed = 0;       ///< of the noise
+  /// Which states a sampled controller reads (x_L, v_L, P_L, x_v, v_v): by default what a servo
+  /// drive has, the position, the load pressure and the spool position; the designs with a
+  /// Kalman filter estimate the rest (the thesis design reads every state: it needs all five).
+  std::array<bool, 5> sensors{true, false, true, true, false};
+  /// Resolution of the position sensor (m; an encoder's count), 0 = none. Applied with or
+  /// without noise.
+  double position_resolution_m = 1e-6;
   bool sampled() const { return sample_rate_hz > 0.0; }  ///< a sample rate is set
 };
 
@@ -115,8 +122,16 @@ struct EhssModularTuning {
   /// Each estimate stays within [1/box, box] × its nominal value (same sign).
   double box = 3.0;
   /// Smooth the law's state with the robust design's Kalman filter (EhssRobustTuning::process_noise).
+  /// Required when a sensor is missing (the filter estimates that state).
   bool state_filter = true;
+  /// A sample whose measured spool position is within this fraction of the stroke limit (or
+  /// whose command was at its limit) is not used for identification (0..1).
+  double saturation_margin = 0.02;
 };
+
+/// What the modular design's law reads as the parameters: the identifier's estimates, or the
+/// simulated rig's true values (the oracle baseline: nothing adapts).
+enum class EhssEstimates { identified, truth };
 
 /// The adaptive design: `thesis` (Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom², no projection or
 /// damping: the reproduction of the thesis, which works only as an ODE) or `robust` (see
@@ -134,6 +149,7 @@ struct EhssScenario {
   EhssDesign design = EhssDesign::thesis;  ///< the adaptive design
   EhssRobustTuning robust;  ///< the robust design's tuning (used when design = robust)
   EhssModularTuning modular;  ///< the modular design's tuning (used when design = modular)
+  EhssEstimates estimates = EhssEstimates::identified;  ///< the modular design's parameters
   std::array<double, 5> c{100.0, 100.0, 50.0, 50.0, 50.0};  ///< gains c1..c5 (1/s)
   /// Scales the design's adaptation rates (thesis: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²).
   /// γ = 0: no adaptation.
@@ -183,6 +199,20 @@ struct EhssModeSample {
   int growing_modes = 0;  ///< modes of the continuous loop with Re λ > 0
 };
 
+/// One identified parameter at the end of a run, per unit (docs/ehss-model.md).
+struct EhssEstimateSummary {
+  std::string name;      ///< "theta1" ... "theta6", "b2", "b3", "b5"
+  double value = 0.0;    ///< the final estimate
+  double sd = 0.0;       ///< its standard deviation from the identifier's covariance
+  double truth = 0.0;    ///< the value the model defines for the simulated rig
+  bool at_bound = false; ///< the estimate ended on its box's bound
+};
+
+/// The sensors' names, in the state's order: x_L, v_L, P_L, x_v, v_v.
+const std::array<const char*, 5>& ehss_sensor_names();
+/// Every sensor.
+constexpr std::array<bool, 5> kEveryEhssSensor{true, true, true, true, true};
+
 /// What a run did: how it ended and its metrics over the rows written.
 struct EhssRunResult {
   SimulationOutcome outcome;  ///< completed, or the failure and when
@@ -196,6 +226,8 @@ struct EhssRunResult {
   double settling_time_s = 0.0;  ///< last time |e| > 2 % of the step; NaN for the sine
   double rms_error_after_2s_m = 0.0;  ///< RMS e over t ≥ 2 s (NaN when the run is shorter)
   std::vector<EhssModeSample> modes;  ///< when the scenario asked for them
+  /// The modular design's parameters ϑ = [θ1..θ6, b2, b3, b5] (per unit) at the end of the run.
+  std::vector<EhssEstimateSummary> estimates;
 };
 
 /// The trace's columns (SI units; z in the controller's per-unit coordinates). A sampled run
@@ -204,8 +236,12 @@ std::vector<std::string> ehss_trace_columns();
 /// The PID baseline's trace columns: t, y_r, x_L, v_L, P_L, x_v, v_v, u, e, e_integral.
 std::vector<std::string> ehss_pid_trace_columns();
 /// What a sampled run adds: u_computed (the last sample's command, before delay and
-/// saturation; u is the applied one) and the last sample's measurements x_L_meas ... v_v_meas.
-std::vector<std::string> ehss_sampled_columns();
+/// saturation; u is the applied one) and the last sample's measurements of the measured states
+/// (x_L_meas, ... v_v_meas).
+std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors = kEveryEhssSensor);
+/// What the modular design adds: the σ of each identified parameter (theta1_sd ... b5_sd) and
+/// b5_hat (1/rho5_hat).
+std::vector<std::string> ehss_modular_columns();
 
 /// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
 /// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.

@@ -2,10 +2,12 @@
 // controller that reads noisy sensors: between samples the estimate follows the plant's own
 // model ẋ = f(x, u; Θ, ϱ) with the held command and the parameters the controller currently
 // believes (so adaptation improves the filter's model too); at a sample it is corrected by the
-// measurement of every state.
+// states the sensors read, one scalar measurement at a time (exactly the batch update for
+// independent sensors, with no matrix inverse), and keeps estimating the others from the model.
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -14,6 +16,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "backstep/sim/measurement_model.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep::sim {
@@ -30,8 +33,12 @@ class StrictFeedbackKalmanFilter {
     /// Model error as white noise on ẋ: intensity per state (units² per second), the filter's
     /// trust in its model. Larger: follows the sensors more closely.
     Vector process_noise_intensity = Vector::Constant(std::nan(""));
-    /// σ of each sensor (the measurement model's noise).
+    /// σ of each sensor (the measurement model's noise); an unmeasured state's is not read.
     Vector measurement_sd = Vector::Constant(std::nan(""));
+    /// Which states the sensors read; the rest are estimated from the model alone.
+    std::array<bool, n> measured = every_state<n>();
+    /// Resolution of each sensor (0: none): its rounding adds quantum²/12 to the sensor's variance.
+    Vector quantum = Vector::Zero();
     /// σ of the initial estimate.
     Vector initial_sd = Vector::Constant(std::nan(""));
     /// Longest RK4 step of the prediction (s).
@@ -43,12 +50,13 @@ class StrictFeedbackKalmanFilter {
   };
 
   /// Throws std::invalid_argument naming the first option that is not set, negative or not
-  /// finite (measurement σ must be positive).
+  /// finite (a measured state's σ must be positive).
   StrictFeedbackKalmanFilter(Plant plant, const Options& options, const Vector& x0)
       : plant_(std::move(plant)), options_(options), x_(x0) {
     for (int i = 0; i < n; ++i) {
       check(options.process_noise_intensity(i) >= 0.0, "process_noise_intensity", i);
-      check(options.measurement_sd(i) > 0.0, "measurement_sd", i);
+      check(!options.measured[i] || options.measurement_sd(i) > 0.0, "measurement_sd", i);
+      check(options.quantum(i) >= 0.0 && std::isfinite(options.quantum(i)), "quantum", i);
       check(options.initial_sd(i) >= 0.0, "initial_sd", i);
     }
     if (!(options.max_substep_s > 0.0) || !std::isfinite(options.max_substep_s))
@@ -57,31 +65,51 @@ class StrictFeedbackKalmanFilter {
     if (!(options.lower.array() < options.upper.array()).all())
       throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::lower must be below upper");
     covariance_ = options.initial_sd.cwiseAbs2().asDiagonal();
-    measurement_covariance_ = options.measurement_sd.cwiseAbs2().asDiagonal();
+    for (int i = 0; i < n; ++i)
+      sensor_variance_(i) = options.measured[i] ? options.measurement_sd(i) * options.measurement_sd(i) +
+                                                      options.quantum(i) * options.quantum(i) / 12.0
+                                                : 0.0;
   }
 
-  /// The estimate after the measurement y of every state.
+  /// The estimate after the measurement y; entries of unmeasured states are not read.
+  /// Throws std::invalid_argument for a measured entry that is not finite.
   const Vector& correct(const Vector& y) {
-    const Matrix innovation_covariance = covariance_ + measurement_covariance_;
-    const Matrix gain = Eigen::LLT<Matrix>(innovation_covariance).solve(covariance_).transpose();
-    x_ = (x_ + gain * (y - x_)).cwiseMax(options_.lower).cwiseMin(options_.upper);
-    const Matrix i_minus_k = Matrix::Identity() - gain;
-    // Joseph form: stays symmetric positive definite in floating point.
-    covariance_ = i_minus_k * covariance_ * i_minus_k.transpose() +
-                  gain * measurement_covariance_ * gain.transpose();
+    for (int i = 0; i < n; ++i) {
+      if (!options_.measured[i]) continue;
+      if (!std::isfinite(y(i)))
+        throw std::invalid_argument("StrictFeedbackKalmanFilter::correct: measurement " + std::to_string(i + 1) +
+                                    " is not finite");
+      const double innovation_variance = covariance_(i, i) + sensor_variance_(i);
+      const Vector gain = covariance_.col(i) / innovation_variance;
+      x_ += gain * (y(i) - x_(i));
+      // Joseph form (I − k e_iᵀ) P (I − k e_iᵀ)ᵀ + k r kᵀ: stays symmetric positive semidefinite.
+      Matrix i_minus_k = Matrix::Identity();
+      i_minus_k.col(i) -= gain;
+      covariance_ = (i_minus_k * covariance_ * i_minus_k.transpose()).eval();
+      covariance_.noalias() += sensor_variance_(i) * gain * gain.transpose();
+    }
+    x_ = x_.cwiseMax(options_.lower).cwiseMin(options_.upper);
     return x_;
   }
 
   /// Propagates the estimate and its covariance over h with the held command u.
+  /// Throws std::runtime_error ("diverged: ...") when the model, driven by u, leaves its domain
+  /// within the period: a command no state of the model can follow.
   void predict(double u, double h, const Parameters& parameters) {
     const Vector before = x_;
-    const Vector after = flow(before, u, h, parameters);
+    Vector after;
     Matrix transition;
-    for (int j = 0; j < n; ++j) {
-      Vector shifted = before;
-      const double step = 1e-7 * std::max(1.0, std::abs(before(j)));
-      shifted(j) += step;
-      transition.col(j) = (flow(shifted, u, h, parameters) - after) / step;
+    try {
+      after = flow(before, u, h, parameters);
+      for (int j = 0; j < n; ++j) {
+        Vector shifted = before;
+        const double step = 1e-7 * std::max(1.0, std::abs(before(j)));
+        shifted(j) += step;
+        transition.col(j) = (flow(shifted, u, h, parameters) - after) / step;
+      }
+    } catch (const std::domain_error& error) {
+      throw std::runtime_error(std::string("diverged: driven by the command u = ") + std::to_string(u) +
+                               ", the filter's model left its domain within one sample (" + error.what() + ")");
     }
     x_ = after.cwiseMax(options_.lower).cwiseMin(options_.upper);
     covariance_ = transition * covariance_ * transition.transpose();
@@ -91,6 +119,7 @@ class StrictFeedbackKalmanFilter {
   }
 
   const Vector& estimate() const { return x_; }
+  const Options& options() const { return options_; }
   const Matrix& covariance() const { return covariance_; }
 
  private:
@@ -118,7 +147,7 @@ class StrictFeedbackKalmanFilter {
   Options options_;
   Vector x_;
   Matrix covariance_;
-  Matrix measurement_covariance_;
+  Vector sensor_variance_;  // σ² + quantum²/12 of each measured state, 0 for the others
 };
 
 }  // namespace backstep::sim

@@ -1,16 +1,23 @@
-// What a sampled controller reads instead of the true state: per-channel Gaussian noise from a
-// seeded generator, then optional quantization (an encoder's or ADC's resolution).
+// What a sampled controller reads instead of the true state: the states its sensors measure,
+// each with Gaussian noise from a seeded generator, then optional quantization (an encoder's or
+// ADC's resolution).
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
 
 #include <Eigen/Core>
 
+#include "backstep/strict_feedback.hpp"
+
 namespace backstep::sim {
+
+using backstep::every_state;
 
 /// Standard normal deviates from a 64-bit Mersenne Twister by the Box–Muller transform. Written
 /// out (not std::normal_distribution, whose algorithm the standard leaves to the library) so
@@ -40,8 +47,10 @@ class PortableNormal {
   bool has_spare_ = false;
 };
 
-/// measured = quantize(x + σ ∘ ξ), ξ ~ N(0, I) drawn afresh at every call. Every channel draws
-/// its deviate even when its σ is 0, so one channel's noise does not depend on another's σ.
+/// measured = quantize(x + σ ∘ ξ), ξ ~ N(0, I) drawn afresh at every call; a state without a
+/// sensor reads NaN ("not measured": a consumer must not use it). Every channel draws its deviate
+/// even when its σ is 0 or it has no sensor, so one channel's noise does not depend on another's
+/// settings.
 template <int N>
 class MeasurementModel {
  public:
@@ -50,6 +59,7 @@ class MeasurementModel {
   struct Options {
     Vector noise_sd = Vector::Zero();  ///< σ per channel, in the state's units; 0 = exact
     Vector quantum = Vector::Zero();   ///< resolution per channel (round to nearest); 0 = none
+    std::array<bool, N> measured = every_state<N>();  ///< which states have a sensor
     std::uint64_t seed = 0;
   };
 
@@ -68,7 +78,9 @@ class MeasurementModel {
     for (int i = 0; i < N; ++i) {
       const double noisy = x(i) + options_.noise_sd(i) * normal_();
       const double q = options_.quantum(i);
-      measured(i) = q > 0.0 ? q * std::nearbyint(noisy / q) : noisy;
+      measured(i) = !options_.measured[i] ? std::numeric_limits<double>::quiet_NaN()
+                    : q > 0.0             ? q * std::nearbyint(noisy / q)
+                                          : noisy;
     }
     return measured;
   }

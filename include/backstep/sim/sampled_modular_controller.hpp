@@ -5,13 +5,22 @@
 // control law, so it cannot put a fast mode into the sampled loop: the identifier is a
 // recursive least-squares filter, stable at any sample period. Optionally a Kalman filter
 // smooths the state the law reads (the identifier always sees the measurements themselves: a
-// filter that trusts the model would hide the model's errors from it).
+// filter that trusts the model would hide the model's errors from it); with sensors on only
+// some states the filter is required, and estimates the rest.
+//
+// Saturation: a sample whose applied command was at the command limit, or whose measurement
+// reached a level beyond which the model no longer describes the plant (a spool at its stroke),
+// teaches the identifier nothing true; it is passed to the identifier as not informative. The
+// law itself has no state to wind up: with the estimates kept, it leaves saturation as it
+// entered it.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <limits>
 #include <sstream>
+#include <string>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -43,20 +52,36 @@ class SampledModularController {
 
   /// `sampling`: the loop's options (SampledDataLoop applies the command computed at sample k
   /// from sample k + d, limited): the identifier regresses on what the plant received.
-  /// Throws std::invalid_argument for a controller that adapts (Γ or γ nonzero) or options
-  /// SampledDataOptions::validate refuses.
+  /// `model_limit`: a sample with |measured x_i| ≥ model_limit_i (a measured state) is not
+  /// informative (+∞: none). Throws std::invalid_argument for a controller that adapts (Γ or γ
+  /// nonzero), options SampledDataOptions::validate refuses, an unmeasured state without a
+  /// filter, or a filter whose sensors are not the identifier's.
   SampledModularController(Controller controller, Identifier identifier, const SampledDataOptions& sampling,
-                           std::optional<Filter> filter = std::nullopt)
+                           std::optional<Filter> filter = std::nullopt,
+                           const StateVector& model_limit =
+                               StateVector::Constant(std::numeric_limits<double>::infinity()))
       : controller_(std::move(controller)),
         identifier_(std::move(identifier)),
         filter_(std::move(filter)),
         period_(sampling.sample_period_s),
-        command_limit_(sampling.command_limit) {
+        command_limit_(sampling.command_limit),
+        model_limit_(model_limit) {
     sampling.validate();
     if (!controller_.gains().Gamma.isZero(0.0) || !controller_.gains().gamma.isZero(0.0))
       throw std::invalid_argument(
           "SampledModularController: the law's adaptation gains Gamma and gamma must be zero "
           "(the identifier estimates the parameters)");
+    const auto& measured = identifier_.options().measured;
+    for (int i = 0; i < n; ++i) {
+      if (!measured[i] && !filter_)
+        throw std::invalid_argument("SampledModularController: state " + std::to_string(i + 1) +
+                                    " is not measured: the law needs a filter to estimate it");
+      if (filter_ && filter_->options().measured[i] != measured[i])
+        throw std::invalid_argument("SampledModularController: the filter and the identifier disagree on "
+                                    "whether state " + std::to_string(i + 1) + " is measured");
+    }
+    if (!(model_limit_.array() > 0.0).all())
+      throw std::invalid_argument("SampledModularController: the model limits must be positive");
     commands_.assign(static_cast<std::size_t>(sampling.delay_samples) + 1, sampling.initial_command);
     adopt_estimates();
   }
@@ -64,7 +89,8 @@ class SampledModularController {
   /// The sample at t_k: the identifier takes the measurement with the command applied since
   /// t_{k−1}, then the law computes u with the new estimates. Returns u.
   double sample(double t, const StateVector& measured) {
-    identifier_.update(measured, applied_command(), period_);
+    const double applied = applied_command();
+    identifier_.update(measured, applied, period_, informative(measured, applied));
     adopt_estimates();
     const StateVector& state = filter_ ? filter_->correct(measured) : measured;
     controller_.evaluate(state, theta_hat_, rho_hat_, t, last_);
@@ -73,9 +99,10 @@ class SampledModularController {
       message << "the controller returned a non-finite command at t = " << t << " s";
       throw std::runtime_error(message.str());
     }
-    if (filter_) filter_->predict(last_.u, period_, identifier_.estimates());
     commands_[next_slot_] = std::clamp(last_.u, -command_limit_, command_limit_);
     next_slot_ = (next_slot_ + 1) % commands_.size();
+    // The filter predicts with what the plant will receive over the next period.
+    if (filter_) filter_->predict(applied_command(), period_, identifier_.estimates());
     return last_.u;
   }
 
@@ -86,6 +113,8 @@ class SampledModularController {
 
   const Controller& controller() const { return controller_; }
   const Identifier& identifier() const { return identifier_; }
+  /// The Kalman filter of the law's state, if any.
+  const Filter* filter() const { return filter_ ? &*filter_ : nullptr; }
   /// The estimates in use since the last sample, in the law's layout (Θ̂ = [θ̂; b̂_U'], ϱ̂ = 1/b̂_U).
   const ThetaVector& theta_hat() const { return theta_hat_; }
   const RhoVector& rho_hat() const { return rho_hat_; }
@@ -95,6 +124,13 @@ class SampledModularController {
  private:
   // The command the plant received over the last period: computed d samples before it.
   double applied_command() const { return commands_[next_slot_]; }
+  bool informative(const StateVector& measured, double applied) const {
+    if (std::abs(applied) >= command_limit_) return false;
+    const auto& sensors = identifier_.options().measured;
+    for (int i = 0; i < n; ++i)
+      if (sensors[i] && std::abs(measured(i)) >= model_limit_(i)) return false;
+    return true;
+  }
   void adopt_estimates() {
     const auto estimates = identifier_.estimates();
     theta_hat_ = estimates.extended_theta();
@@ -106,6 +142,7 @@ class SampledModularController {
   std::optional<Filter> filter_;
   double period_;
   double command_limit_;
+  StateVector model_limit_;
   std::vector<double> commands_;  // ring of the last d + 1 commands (sized once)
   std::size_t next_slot_ = 0;
   ThetaVector theta_hat_;

@@ -1,0 +1,255 @@
+// Sensors on some states only: the Kalman filter corrected by a measured subset, and the
+// identifier's regressions when a state has no sensor (filters of relative degree two on the
+// measured states), against independent computations.
+#include "backstep/parameter_identifier.hpp"
+#include "backstep/sim/kalman_filter.hpp"
+#include "backstep/sim/measurement_model.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <Eigen/LU>
+
+#include "test_support.hpp"
+
+namespace {
+
+// ẋ0 = x1, ẋ1 = u: the double integrator, a plant of the class with nothing unknown but a
+// placeholder θ whose φ is zero.
+struct DoubleIntegrator {
+  static constexpr int n = 2;
+  static constexpr int p = 1;
+  static constexpr std::array<int, n> coefficient_sign{0, 0};
+  template <class S>
+  S beta(int, const std::array<S, n>&) const {
+    return S(1.0);
+  }
+  template <class S>
+  std::array<S, p> phi(int, const std::array<S, n>&) const {
+    return {S(0.0)};
+  }
+};
+
+using Filter = backstep::sim::StrictFeedbackKalmanFilter<DoubleIntegrator>;
+
+Filter::Options position_only(double quantum = 0.0) {
+  Filter::Options options;
+  options.process_noise_intensity << 0.0, 0.5;
+  options.measurement_sd << 1e-2, std::numeric_limits<double>::quiet_NaN();  // v has no sensor
+  options.initial_sd << 1.0, 1.0;
+  options.measured = {true, false};
+  options.quantum << quantum, 0.0;
+  return options;
+}
+
+// The steady-state gain of the same discrete model by the Riccati recursion in batch form:
+// P⁻ = A P Aᵀ + Q, K = P⁻Cᵀ(C P⁻Cᵀ + R)⁻¹, P = (I − KC)P⁻, with A the exact transition over h
+// (the filter's RK4 is exact on this linear plant) and Q = h·diag(q).
+Eigen::Vector2d riccati_gain(double h, double r) {
+  Eigen::Matrix2d A;
+  A << 1.0, h, 0.0, 1.0;
+  const Eigen::Matrix2d Q = (Eigen::Vector2d(0.0, 0.5) * h).asDiagonal();
+  const Eigen::RowVector2d C(1.0, 0.0);
+  Eigen::Matrix2d P = Eigen::Matrix2d::Identity();
+  Eigen::Vector2d K = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 20000; ++k) {
+    const Eigen::Matrix2d predicted = A * P * A.transpose() + Q;
+    K = predicted * C.transpose() / ((C * predicted * C.transpose())(0, 0) + r);
+    P = (Eigen::Matrix2d::Identity() - K * C) * predicted;
+  }
+  return K;
+}
+
+// The gain the filter applies: the change of its estimate per unit of innovation.
+Eigen::Vector2d applied_gain(Filter filter) {
+  const Eigen::Vector2d before = filter.estimate();
+  Eigen::Vector2d y(before(0) + 1.0, std::numeric_limits<double>::quiet_NaN());
+  return filter.correct(y) - before;
+}
+
+Filter converged(const Filter::Options& options, double h) {
+  Filter filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero());
+  backstep::StrictFeedbackParameters<DoubleIntegrator> parameters;
+  parameters.theta.setZero();
+  for (int k = 0; k < 20000; ++k) {
+    filter.correct(Eigen::Vector2d(0.0, std::numeric_limits<double>::quiet_NaN()));
+    filter.predict(0.0, h, parameters);
+  }
+  return filter;
+}
+
+TEST(KalmanFilterOnASubset, ConvergesToTheSteadyStateGainOfTheRiccatiEquation) {
+  const double h = 1e-2;
+  const Eigen::Vector2d expected = riccati_gain(h, 1e-4);
+  const Eigen::Vector2d gain = applied_gain(converged(position_only(), h));
+  EXPECT_NEAR(gain(0), expected(0), 1e-9 * std::abs(expected(0)));
+  EXPECT_NEAR(gain(1), expected(1), 1e-9 * std::abs(expected(1)));
+  EXPECT_GT(std::abs(gain(1)), 0.1) << "the velocity is estimated from the position";
+}
+
+TEST(KalmanFilterOnASubset, QuantizationAddsAStepSquaredOverTwelveToTheSensorVariance) {
+  const double h = 1e-2, quantum = 0.05;
+  const Eigen::Vector2d expected = riccati_gain(h, 1e-4 + quantum * quantum / 12.0);
+  const Eigen::Vector2d gain = applied_gain(converged(position_only(quantum), h));
+  EXPECT_NEAR(gain(0), expected(0), 1e-9 * std::abs(expected(0)));
+  EXPECT_NEAR(gain(1), expected(1), 1e-9 * std::abs(expected(1)));
+}
+
+TEST(KalmanFilterOnASubset, RefusesAMissingSigmaOnlyWhereAStateIsMeasured) {
+  Filter::Options options = position_only();
+  EXPECT_NO_THROW(Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()));
+  options.measured = {true, true};
+  EXPECT_THROW(Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()), std::invalid_argument);
+  Filter filter(DoubleIntegrator{}, position_only(), Eigen::Vector2d::Zero());
+  EXPECT_THROW(filter.correct(Eigen::Vector2d(std::nan(""), 0.0)), std::invalid_argument);
+}
+
+TEST(MeasurementModelOnASubset, ReadsNothingWhereThereIsNoSensorAndKeepsTheOtherChannelsNoise) {
+  backstep::sim::MeasurementModel<2>::Options options;
+  options.noise_sd << 0.1, 0.2;
+  options.seed = 5;
+  backstep::sim::MeasurementModel<2> every(options);
+  options.measured = {true, false};
+  backstep::sim::MeasurementModel<2> position(options);
+  for (int k = 0; k < 10; ++k) {
+    const Eigen::Vector2d all = every.measure(Eigen::Vector2d(1.0, 2.0));
+    const Eigen::Vector2d some = position.measure(Eigen::Vector2d(1.0, 2.0));
+    EXPECT_EQ(some(0), all(0));
+    EXPECT_TRUE(std::isnan(some(1)));
+  }
+}
+
+// ẋ0 = x1, ẋ1 = θ1 x0 + θ2 x1 + b1 x2, ẋ2 = x3, ẋ3 = θ3 x2 + θ4 x3 + b3 u: linear, with the
+// velocities x1 and x3 unmeasured behind known integrators.
+struct TwoMassChain {
+  static constexpr int n = 4;
+  static constexpr int p = 4;
+  static constexpr std::array<int, n> coefficient_sign{0, +1, 0, +1};
+  template <class S>
+  S beta(int, const std::array<S, n>&) const {
+    return S(1.0);
+  }
+  template <class S>
+  std::array<S, p> phi(int i, const std::array<S, n>& x) const {
+    const S o(0.0);
+    switch (i) {
+      case 1: return {x[0], x[1], o, o};
+      case 3: return {o, o, x[2], x[3]};
+      default: return {o, o, o, o};
+    }
+  }
+};
+using ChainIdentifier = backstep::ParameterIdentifier<TwoMassChain>;
+using ChainParameters = backstep::StrictFeedbackParameters<TwoMassChain>;
+
+ChainParameters chain_truth() {
+  ChainParameters p;
+  p.theta << -4.0, -0.6, -9.0, -1.5;
+  p.b << 2.0, 3.0;
+  return p;
+}
+
+ChainIdentifier::Options chain_options() {
+  ChainIdentifier::Options options;
+  options.filter_rate = 20.0;
+  options.prior_sd = ChainIdentifier::ParameterVector::Constant(1.0);
+  options.drift_intensity.setZero();
+  options.equation_sd = ChainIdentifier::StateVector::Constant(1e-3);
+  options.lower << -40, -6, -90, -15, 0.2, 0.3;
+  options.upper << -0.4, -0.06, -0.9, -0.15, 20, 30;
+  options.measured = {true, false, true, false};
+  return options;
+}
+
+// Worst |y − ψᵀϑ| / max |y| over the run at the true ϑ, exact samples of the plant driven by
+// a held two-tone input from rest.
+double worst_equation_error(double h, double duration) {
+  const ChainParameters truth = chain_truth();
+  ChainIdentifier identifier(TwoMassChain{}, chain_options(), truth);
+  ChainIdentifier::ParameterVector stacked;
+  stacked << truth.theta, truth.b;
+  using X = Eigen::Matrix<double, 4, 1>;
+  X x = X::Zero();
+  double worst = 0.0, largest = 0.0, u = 0.0;
+  const long samples = std::lround(duration / h);
+  for (long k = 0; k <= samples; ++k) {
+    const double t = static_cast<double>(k) * h;
+    X measured = x;
+    measured(1) = measured(3) = std::numeric_limits<double>::quiet_NaN();
+    identifier.update(measured, u, h);
+    const auto& regression = identifier.last_regression();
+    const X error = regression.y - regression.regressor.transpose() * stacked;
+    for (int i : {1, 3}) {
+      worst = std::max(worst, std::abs(error(i)));
+      largest = std::max(largest, std::abs(regression.y(i)));
+    }
+    u = std::sin(3.0 * t) + 0.5 * std::sin(7.0 * t);
+    auto field = [&](double, const X& y) { return backstep::strict_feedback_vector_field(TwoMassChain{}, truth, y, u); };
+    for (int s = 0; s < 4; ++s) x = backstep::test::rk4_step(field, t + s * h / 4, x, h / 4);
+  }
+  EXPECT_GT(largest, 1e-2) << "the regressions are excited";
+  return worst / largest;
+}
+
+TEST(IdentifierOnUnmeasuredStates, RegressionsHoldOnExactDataToSecondOrderInThePeriod) {
+  const double coarse = worst_equation_error(1e-3, 2.0), fine = worst_equation_error(1e-5, 2.0);
+  EXPECT_LT(fine, 1e-9);
+  EXPECT_GT(coarse / fine, 1e3) << "the error falls as h²: " << coarse << " vs " << fine;
+}
+
+TEST(IdentifierOnUnmeasuredStates, RecoversEveryParameterWithoutTheVelocities) {
+  ChainParameters start = chain_truth();
+  start.theta *= 1.3;
+  start.b *= 0.8;
+  ChainIdentifier identifier(TwoMassChain{}, chain_options(), start);
+  const ChainParameters truth = chain_truth();
+  using X = Eigen::Matrix<double, 4, 1>;
+  X x = X::Zero();
+  const double h = 1e-3;
+  double u = 0.0;
+  for (long k = 0; k <= 40000; ++k) {
+    const double t = static_cast<double>(k) * h;
+    identifier.update(x, u, h);  // the velocities' entries are not read
+    u = std::sin(3.0 * t) + 0.5 * std::sin(7.0 * t) + 0.3 * std::sin(0.7 * t);
+    auto field = [&](double, const X& y) { return backstep::strict_feedback_vector_field(TwoMassChain{}, truth, y, u); };
+    for (int s = 0; s < 4; ++s) x = backstep::test::rk4_step(field, t + s * h / 4, x, h / 4);
+  }
+  ChainIdentifier::ParameterVector stacked;
+  stacked << truth.theta, truth.b;
+  EXPECT_LT(((identifier.estimate() - stacked).cwiseQuotient(stacked)).cwiseAbs().maxCoeff(), 1e-3)
+      << identifier.estimate().transpose();
+  EXPECT_TRUE(identifier.reconstructs_unmeasured_states());
+}
+
+TEST(IdentifierOnUnmeasuredStates, SamplesMarkedNotInformativeLeaveTheEstimatesAlone) {
+  ChainParameters start = chain_truth();
+  start.theta *= 1.3;
+  ChainIdentifier identifier(TwoMassChain{}, chain_options(), start);
+  using X = Eigen::Matrix<double, 4, 1>;
+  const X x(0.1, 0.0, 0.2, 0.0);
+  identifier.update(x, 1.0, 1e-3);
+  for (int k = 0; k < 50; ++k) identifier.update(x * (1.0 + 0.01 * k), 1.0, 1e-3, false);
+  EXPECT_EQ(identifier.estimate().head<4>(), start.theta);
+  // After the last excluded sample, the filters' memory of it (6.64/λ = 332 ms here) is skipped too.
+  for (int k = 0; k < 331; ++k) identifier.update(x, 1.0, 1e-3);
+  EXPECT_EQ(identifier.estimate().head<4>(), start.theta);
+  EXPECT_EQ(identifier.skipped_samples(), 50 + 331);
+}
+
+TEST(IdentifierOnUnmeasuredStates, RefusesAnUnmeasuredStateThatNoKnownIntegratorReaches) {
+  ChainIdentifier::Options options = chain_options();
+  options.measured = {false, true, true, true};
+  EXPECT_THROW(ChainIdentifier(TwoMassChain{}, options, chain_truth()), std::invalid_argument);
+  options.measured = {true, false, false, true};  // x2 follows step 1, whose b is unknown
+  try {
+    ChainIdentifier(TwoMassChain{}, options, chain_truth());
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("state 3 is not measured"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
