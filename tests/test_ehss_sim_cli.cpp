@@ -29,6 +29,8 @@
 
 #include <gtest/gtest.h>
 
+#include "backstep/ehss/model.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -73,6 +75,11 @@ Result run(std::string arguments, const fs::path& folder) {
   r.err = text.str();
   fs::remove(err_file);
   return r;
+}
+
+void write_file(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
 }
 
 std::string read_file(const fs::path& path) {
@@ -613,6 +620,65 @@ TEST_F(EhssSimCli, SensorsFlagChoosesTheMeasuredColumnsAndRefusesBadListsNamingT
   const Result oracle = run(sampled + "--estimates true --out bad.csv", folder_);
   EXPECT_EQ(oracle.exit_code, 2);
   EXPECT_NE(oracle.err.find("--estimates"), std::string::npos) << oracle.err;
+}
+
+// Commissioning from a log: a simulated rig's own measurements (the trace's *_meas columns at
+// the sample rate) identify its b3 and b5 within 3σ of the values the model defines for it. b2 is
+// biased by the loop that recorded the log, which feeds the pressure sensor's noise back into the
+// true pressure (docs/identification.md): within 20 % here, outside its 3σ.
+TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
+  ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 3 --output-step 0.0002 "
+                "--out log.csv", folder_).exit_code, 0);
+  const Result r = run("identify --log log.csv", folder_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // The rig's own values (thesis Table 4.2 in the "*" model's per-unit coordinates).
+  const backstep::ehss::ControllerModel model(backstep::ehss::PhysicalParameters::thesis_table_4_2().nominal(),
+                                              backstep::ehss::Scaling{});
+  const auto truth = model.parameters_of(backstep::ehss::PhysicalParameters::thesis_table_4_2());
+  auto estimate_of = [&](const char* name) {
+    const std::size_t at = r.out.find(std::string("#   ") + name + " ");
+    std::pair<double, double> value_sd{std::nan(""), std::nan("")};
+    if (at != std::string::npos)
+      std::sscanf(r.out.c_str() + r.out.find('=', at) + 1, "%lf ± %lf", &value_sd.first, &value_sd.second);
+    return value_sd;
+  };
+  const std::pair<const char*, double> expected[] = {{"b3", truth.b(1)}, {"b5", truth.b(2)}};
+  for (const auto& [name, value] : expected) {
+    const auto [estimate, sd] = estimate_of(name);
+    EXPECT_LE(std::abs(estimate - value), 3.0 * sd) << name << " = " << estimate << " ± " << sd << " vs " << value;
+    EXPECT_LT(sd, 0.1 * value) << name << ": the log identified it (the prior's σ is 30 %)";
+  }
+  const auto [b2, b2_sd] = estimate_of("b2");
+  EXPECT_LE(std::abs(b2 / truth.b(0) - 1.0), 0.2) << b2 << " ± " << b2_sd;
+  // The output is a scenario file: --scenario reads it.
+  write_file(folder_ / "identified.toml", r.out);
+  EXPECT_EQ(run("--scenario identified.toml --print-scenario", folder_).exit_code, 0);
+}
+
+TEST_F(EhssSimCli, IdentifyRefusesABadLogNamingTheLine) {
+  std::string good = "t,u,x_L,P_L,x_v\n";
+  for (int k = 0; k < 200; ++k) good += std::to_string(k * 2e-4) + ",0.0001,0.0,1000.0,0.00001\n";
+  write_file(folder_ / "good.csv", good);
+  EXPECT_EQ(run("identify --log good.csv", folder_).exit_code, 0);
+  struct Bad {
+    const char* name;
+    std::string text;
+    const char* expected;
+  };
+  const Bad bad[] = {
+      {"missing column", "t,u,x_L,x_v\n0,0,0,0\n", "no column 'P_L'"},
+      {"time going back", "t,u,x_L,P_L,x_v\n0.1,0,0,0,0\n0.05,0,0,0,0\n", "good.csv:3"},
+      {"NaN", "t,u,x_L,P_L,x_v\n0,0,0,0,0\n0.001,0,nan,0,0\n", ":3: column 'x_L'"},
+      {"too short", "t,u,x_L,P_L,x_v\n0,0,0,0,0\n", "at least 100"},
+  };
+  for (const Bad& b : bad) {
+    write_file(folder_ / "good.csv", b.text);
+    const Result r = run("identify --log good.csv", folder_);
+    EXPECT_EQ(r.exit_code, 2) << b.name << ": " << r.err;
+    EXPECT_NE(r.err.find(b.expected), std::string::npos) << b.name << ": " << r.err;
+    EXPECT_NE(r.err.find("--log"), std::string::npos) << b.name << ": " << r.err;
+  }
+  EXPECT_EQ(run("identify --log missing.csv", folder_).exit_code, 2);
 }
 
 TEST_F(EhssSimCli, ADivergingSampledRunExitsThreeWithTheReasonAndKeepsItsRows) {

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
 
@@ -250,6 +251,74 @@ TEST(IdentifierOnUnmeasuredStates, RefusesAnUnmeasuredStateThatNoKnownIntegrator
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("state 3 is not measured"), std::string::npos) << e.what();
   }
+}
+
+// Sensor noise on the regressor of b1 (x2, the second mass's position): plain least squares
+// is biased towards zero, the bias-compensated estimate is not, and its σ is the scatter it has.
+struct NoisyChainRun {
+  ChainIdentifier::ParameterVector estimate, sd;
+};
+NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate) {
+  ChainParameters start = chain_truth();
+  start.theta *= 1.2;
+  start.b *= 0.8;
+  ChainIdentifier::Options options = chain_options();
+  options.filter_rate = 100.0;
+  const Eigen::Vector4d sigma(1e-3, 0.0, 0.15, 0.0);
+  options.equation_sd.setConstant(1.0);
+  if (compensate) options.sensor_sd = sigma;
+  ChainIdentifier identifier(TwoMassChain{}, options, start);
+  const ChainParameters truth = chain_truth();
+  using X = Eigen::Matrix<double, 4, 1>;
+  X x = X::Zero();
+  backstep::sim::PortableNormal normal(seed);
+  const double h = 2e-3;
+  double u = 0.0;
+  for (long k = 0; k <= 30000; ++k) {
+    const double t = static_cast<double>(k) * h;
+    X measured = x;
+    for (int i = 0; i < 4; ++i) measured(i) += sigma(i) * normal();
+    identifier.update(measured, u, h);
+    u = std::sin(3.0 * t) + 0.5 * std::sin(7.0 * t) + 0.3 * std::sin(0.7 * t);
+    auto field = [&](double, const X& y) { return backstep::strict_feedback_vector_field(TwoMassChain{}, truth, y, u); };
+    for (int s = 0; s < 4; ++s) x = backstep::test::rk4_step(field, t + s * h / 4, x, h / 4);
+  }
+  return {identifier.estimate(), identifier.standard_deviation()};
+}
+
+TEST(BiasCompensation, RemovesTheNoiseBiasThatPlainLeastSquaresHas) {
+  const int seeds = 16;
+  const int b1 = 4;  // ϑ = [θ1..θ4, b1, b3]
+  const double truth = chain_truth().b(0);
+  double plain_sum = 0.0, plain_squares = 0.0, sum = 0.0, squares = 0.0, reported = 0.0;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    const double plain = identify_noisy_chain(seed, false).estimate(b1);
+    const NoisyChainRun compensated = identify_noisy_chain(seed, true);
+    plain_sum += plain, plain_squares += plain * plain;
+    sum += compensated.estimate(b1), squares += compensated.estimate(b1) * compensated.estimate(b1);
+    reported += compensated.sd(b1);
+  }
+  const auto standard_error = [&](double total, double total_squares) {
+    const double mean = total / seeds;
+    return std::sqrt(std::max(0.0, total_squares / seeds - mean * mean) / (seeds - 1));
+  };
+  const double plain_mean = plain_sum / seeds, mean = sum / seeds;
+  const double plain_se = standard_error(plain_sum, plain_squares), se = standard_error(sum, squares);
+  std::printf("b1: plain %.5f ± %.5f, compensated %.5f ± %.5f (reported σ %.5f), truth %.5f\n", plain_mean, plain_se,
+              mean, se, reported / seeds, truth);
+  EXPECT_GT(std::abs(plain_mean - truth), 5.0 * plain_se) << "plain least squares is not biased here: " << plain_mean;
+  EXPECT_LT(std::abs(mean - truth), 3.0 * se + 1e-3 * truth) << mean << " ± " << se << " vs " << truth;
+  // The reported σ against the scatter over the seeds (√seeds · standard error).
+  const double scatter = se * std::sqrt(static_cast<double>(seeds));
+  EXPECT_GT(reported / seeds, 0.5 * scatter) << reported / seeds << " vs " << scatter;
+  EXPECT_LT(reported / seeds, 2.0 * scatter) << reported / seeds << " vs " << scatter;
+}
+
+TEST(BiasCompensation, NeedsConstantParameters) {
+  ChainIdentifier::Options options = chain_options();
+  options.sensor_sd << 1e-3, 0.0, 1e-3, 0.0;
+  options.drift_intensity.setConstant(1e-6);
+  EXPECT_THROW(ChainIdentifier(TwoMassChain{}, options, chain_truth()), std::invalid_argument);
 }
 
 }  // namespace

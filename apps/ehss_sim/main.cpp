@@ -30,6 +30,7 @@
 #include <CLI/CLI.hpp>
 
 #include "backstep/scenarios/ehss_closed_loop.hpp"
+#include "backstep/scenarios/ehss_identification.hpp"
 #include "backstep/scenarios/ehss_options.hpp"
 #include "backstep/scenarios/ehss_scenario_file.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
@@ -286,33 +287,60 @@ struct StudyCommand {
   int sampled_draws = -1;  // -1: 20, or 100 in the long study
   bool long_study = false;
   bool skip_sampled = false;
+  bool rig = false;
   std::uint64_t seed = 20261213;
 };
 
+struct IdentifyCommand {
+  std::string log;
+  std::string scenario;
+};
+
+// `ehss_sim identify`: the log through the identifier; the nominal model it finds to stdout.
+int run_identify(const IdentifyCommand& command) {
+  using namespace backstep::sim;
+  EhssScenario scenario = EhssScenario::defaults(EhssCase::sine);
+  try {
+    if (!command.scenario.empty()) scenario = read_ehss_scenario_file(command.scenario).scenario;
+  } catch (const EhssScenarioFileError& e) {
+    std::cerr << "ehss_sim: error: --scenario: " << e.what() << "\n";
+    return kExitBadInput;
+  }
+  EhssIdentification identification;
+  try {
+    identification = identify_ehss(scenario, read_ehss_log(command.log));
+  } catch (const EhssLogError& e) {
+    std::cerr << "ehss_sim: error: --log: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "ehss_sim: error: identify: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "ehss_sim: identification failed: " << e.what() << "\n";
+    return kExitSimulationFailed;
+  }
+  write_ehss_identification(std::cout, identification, command.log);
+  std::cout.flush();
+  if (!std::cout) {
+    std::cerr << "ehss_sim: error: identify: writing to stdout failed\n";
+    return kExitSimulationFailed;
+  }
+  return 0;
+}
+
 // `ehss_sim study`: every run of the design study, the baselines, the robustness draws and
 // example (2.66); traces and tables in the output folder.
-int run_study(const StudyCommand& command) {
+// The study's folder: created if missing; if it exists, every file the study will replace is
+// checked first (refused before hours of work). False after the error was reported.
+bool prepare_study_folder(const std::filesystem::path& dir, const std::vector<std::filesystem::path>& outputs) {
   namespace fs = std::filesystem;
-  using namespace backstep::sim;
-  const fs::path dir(command.out);
-  const std::vector<StudyRun> design_runs = design_study_runs();
-  const std::vector<StudyRun> sampled_runs =
-      command.skip_sampled ? std::vector<StudyRun>{} : sampled_study_runs(command.long_study);
+  using backstep::sim::check_output_path;
   std::error_code ec;
   try {
     if (fs::exists(fs::symlink_status(dir, ec)) || fs::exists(dir, ec)) {
       if (!fs::is_directory(dir, ec)) throw std::runtime_error("'" + dir.string() + "' is not a folder");
       if (::access(dir.c_str(), W_OK) != 0)
         throw std::runtime_error("output folder '" + dir.string() + "' is not writable");
-      // Refused before hours of work: every file the study will replace.
-      std::vector<fs::path> outputs{dir / "summary.csv", dir / "summary.md", dir / "example266.csv",
-                                    CsvTraceFile::partial_path(dir / "example266.csv"), dir / "sampled.csv",
-                                    dir / "sampled.md", dir / "noise.csv", dir / "noise.md"};
-      if (command.draws > 0) outputs.insert(outputs.end(), {dir / "robustness.csv", dir / "robustness.md"});
-      for (const auto* runs : {&design_runs, &sampled_runs})
-        for (const StudyRun& run : *runs)
-          if (run.keep_trace)
-            outputs.insert(outputs.end(), {dir / (run.name + ".csv"), CsvTraceFile::partial_path(dir / (run.name + ".csv"))});
       for (const fs::path& path : outputs) check_output_path(path);
     } else {
       fs::create_directories(dir, ec);
@@ -320,15 +348,65 @@ int run_study(const StudyCommand& command) {
     }
   } catch (const std::exception& e) {
     std::cerr << "ehss_sim: error: --out: " << e.what() << "\n";
-    return kExitBadInput;
+    return false;
   }
+  return true;
+}
+
+void study_progress(int done, int total, double elapsed, const std::string& name) {
+  const double remaining = elapsed / done * (total - done);
+  std::fprintf(stderr, "\r[%d/%d] %-40s elapsed %5.0f s, about %4.0f s left", done, total, name.c_str(), elapsed,
+               remaining);
+  if (done == total) std::fputc('\n', stderr);
+}
+
+// `ehss_sim study --rig`: the modular design on the rig as a drive has it (rig.md, sensors.md).
+int run_rig_study(const StudyCommand& command) {
+  namespace fs = std::filesystem;
+  using namespace backstep::sim;
+  const fs::path dir(command.out);
+  const std::vector<fs::path> outputs{dir / "rig.csv", dir / "rig.md", dir / "sensors.md"};
+  if (!prepare_study_folder(dir, outputs)) return kExitBadInput;
+  install_signal_handlers();
+  std::fprintf(stderr, "ehss_sim study --rig: %d plants within ±20 %% of Table 4.2, sensors x_L, P_L, x_v\n",
+               command.draws);
+  const std::vector<StudyRunResult> results =
+      run_study_runs(rig_study_runs(command.draws, command.seed, 0.2), dir, command.jobs, study_progress);
+  if (const int signal_number = stop_signal()) {
+    std::cerr << "\nehss_sim study: interrupted by " << signal_name(signal_number) << "\n";
+    die_of_signal(signal_number);
+  }
+  try {
+    write_summary_csv(results, dir / "rig.csv");
+    write_rig_markdown(results, dir / "rig.md");
+    write_sensors_markdown(results, dir / "sensors.md");
+  } catch (const std::exception& e) {
+    std::cerr << "ehss_sim study: error: " << e.what() << "\n";
+    return kExitSimulationFailed;
+  }
+  std::fprintf(stderr, "ehss_sim study --rig: %s, %s\n", (dir / "rig.md").c_str(), (dir / "sensors.md").c_str());
+  return 0;
+}
+
+int run_study(const StudyCommand& command) {
+  namespace fs = std::filesystem;
+  using namespace backstep::sim;
+  if (command.rig) return run_rig_study(command);
+  const fs::path dir(command.out);
+  const auto progress = study_progress;
+  const std::vector<StudyRun> design_runs = design_study_runs();
+  const std::vector<StudyRun> sampled_runs =
+      command.skip_sampled ? std::vector<StudyRun>{} : sampled_study_runs(command.long_study);
+  std::vector<fs::path> outputs{dir / "summary.csv", dir / "summary.md", dir / "example266.csv",
+                                CsvTraceFile::partial_path(dir / "example266.csv"), dir / "sampled.csv",
+                                dir / "sampled.md", dir / "noise.csv", dir / "noise.md"};
+  if (command.draws > 0) outputs.insert(outputs.end(), {dir / "robustness.csv", dir / "robustness.md"});
+  for (const auto* runs : {&design_runs, &sampled_runs})
+    for (const StudyRun& run : *runs)
+      if (run.keep_trace)
+        outputs.insert(outputs.end(), {dir / (run.name + ".csv"), CsvTraceFile::partial_path(dir / (run.name + ".csv"))});
+  if (!prepare_study_folder(dir, outputs)) return kExitBadInput;
   install_signal_handlers();  // before any trace's temporary exists
-  auto progress = [](int done, int total, double elapsed, const std::string& name) {
-    const double remaining = elapsed / done * (total - done);
-    std::fprintf(stderr, "\r[%d/%d] %-40s elapsed %5.0f s, about %4.0f s left", done, total,
-                 name.c_str(), elapsed, remaining);
-    if (done == total) std::fputc('\n', stderr);
-  };
   int write_failures = 0;
   auto write = [&write_failures](auto writer, const std::vector<StudyRunResult>& results, const fs::path& path) {
     try {
@@ -518,14 +596,31 @@ int run_command_line(int argc, char** argv) {
       ->check(integer_in(0, kMaxDraws));
   study_app->add_flag("--skip-sampled", study.skip_sampled,
                       "Leave out the sampled-data and noise-scale parts (a quick check of the rest)");
+  study_app->add_flag("--rig", study.rig,
+                      "Only the study of the rig as a drive has it: the modular design (adapting, γ = 0, the oracle) "
+                      "and PID on --draws plants at 5 and 2 kHz with sensors x_L, P_L, x_v, and the sensor sets at "
+                      "1-10 kHz (rig.csv, rig.md, sensors.md)");
   study_app->add_flag("--long", study.long_study,
                       "The long study: sample rates 1, 2, 5, 10, 20, 50, 100 kHz (default 1, 5, 20) and 100 "
                       "sampled robustness draws");
+
+  IdentifyCommand identify;
+  CLI::App* identify_app = app.add_subcommand(
+      "identify", "Identify the rig from a drive's log (CSV: t, u, x_L, P_L, x_v; SI units) with the modular "
+                  "design's identifier; write the identified [controller_nominal] of a scenario file, each "
+                  "parameter with its σ, to stdout");
+  identify_app->add_option("--log", identify.log, "The log (an ehss_sim trace works too: its *_meas columns)")
+      ->check(kText)->required();
+  identify_app->add_option("--scenario", identify.scenario,
+                           "The nominal model, the identifier's tuning and the sensors' σ (default: the thesis' \"*\" "
+                           "model, the default sensor noise)")
+      ->check(kText);
 
   EhssScenario scenario;
   try {
     app.parse(argc, argv);
     if (*study_app) return run_study(study);
+    if (*identify_app) return run_identify(identify);
     if (o.print_scenario && (!o.out.empty() || !o.modes_out.empty()))
       throw CLI::ValidationError("--print-scenario", "writes to stdout and runs nothing: drop --out and --modes");
     const auto given = [&app](const char* flag) { return app.count(flag) > 0; };

@@ -24,8 +24,21 @@
 // exact swapping identity F²ẋ_i = F²k_i + (F²ψ_i)ᵀϑ; a nonlinear ψ_i is evaluated at F x instead
 // of being filtered itself, an error of second order in 1/λ (docs/identification.md).
 //
-// Samples the model cannot explain (an input at a limit the model does not describe) are kept
-// out: update(..., informative = false) advances the filters but skips the least-squares step,
+// Errors in variables. Sensor noise in a regressor biases least squares towards zero (the
+// noise adds its own variance to ψψᵀ). Given each sensor's σ (Options::sensor_sd), the
+// identifier solves the bias-compensated normal equations instead,
+//     Σ_k (ψψᵀ − Σ_ψ) ϑ = Σ_k (ψ y − c),
+// with Σ_ψ = J A Jᵀ and c = J(λ B_i − λ A_i − A Kᵀ) the noise's own covariances: A and B are the
+// stationary covariances of the filtered measurement noise (from the discrete filters' impulse
+// responses), J = ∂ψ/∂x̂ and K = ∂k/∂x̂ at the sample. Each estimate's σ is then the sandwich
+// A⁻¹ M A⁻¹ of the normal equations, with M the long-run variance of their score at the current
+// estimate (batch means over blocks of sixteen filter memories, long enough for the high-passed
+// noise in y to cancel within a block; updated at each block's end): the scatter the estimate
+// actually has, coloured noise and model errors included (docs/identification.md).
+//
+// The compensated estimator starts one filter memory after the first sample, when the filtered
+// noise has become stationary. Samples the model cannot explain (an input at a limit the model
+// does not describe) are kept out: update(..., informative = false) advances the filters but skips the least-squares step,
 // and so do the samples after it until the filters' memory of it has decayed below 1 %.
 #pragma once
 
@@ -36,7 +49,9 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 
 #include "backstep/strict_feedback.hpp"
 
@@ -56,6 +71,7 @@ class ParameterIdentifier {
   using StateVector = Eigen::Matrix<double, n, 1>;
   using ParameterVector = Eigen::Matrix<double, m, 1>;
   using ParameterMatrix = Eigen::Matrix<double, m, m>;
+  using StateMatrix = Eigen::Matrix<double, n, n>;
   using Parameters = StrictFeedbackParameters<Plant>;
 
   /// Every member must be set; the defaults are NaN ("not set") and the constructor refuses them.
@@ -79,6 +95,10 @@ class ParameterIdentifier {
     /// Which states are measured. An unmeasured state must follow a known integrator step from
     /// a measured one (see the file comment); the constructor checks it.
     std::array<bool, n> measured = every_state<n>();
+    /// σ of each measured state's sensor, quantization included (x_i's units); all 0: no
+    /// errors-in-variables compensation (recursive least squares). With a σ set the parameters
+    /// must be constant (drift_intensity = 0).
+    StateVector sensor_sd = StateVector::Zero();
   };
 
   /// Throws std::invalid_argument naming the first option that is wrong, or initial estimates
@@ -101,6 +121,8 @@ class ParameterIdentifier {
         throw std::invalid_argument("ParameterIdentifier: initial estimate " + std::to_string(j) +
                                     " lies outside its bounds");
     covariance_ = options_.prior_sd.cwiseAbs2().asDiagonal();
+    for (int i = 0; i < n; ++i) compensates_ = compensates_ || (options_.measured[i] && options_.sensor_sd(i) > 0.0);
+    initial_ = estimate_;
   }
 
   /// One sample: `x` measured at this sample (entries of unmeasured states are not read),
@@ -114,6 +136,9 @@ class ParameterIdentifier {
                                     " is not finite");
     if (!initialized_) {
       initialize(x, u_held);
+      // The compensation subtracts the stationary covariance of the filtered noise: wait until
+      // the filters, started on the first sample, have forgotten their start.
+      if (compensates_) warm_up_ = true;
       return;
     }
     if (!(period > 0.0) || !std::isfinite(period))
@@ -128,10 +153,15 @@ class ParameterIdentifier {
       regress(x, u_held, u_held, filter);  // the held input over the whole period
     }
 
-    if (!informative) excluded_samples_ = static_cast<long>(std::ceil(filter_memory() / period));
+    if (!informative || warm_up_) excluded_samples_ = static_cast<long>(std::ceil(filter_memory() / period));
+    warm_up_ = false;
     if (excluded_samples_ > 0) {
       --excluded_samples_;
       ++skipped_samples_;
+      return;
+    }
+    if (compensates_) {
+      compensate_and_solve(period);
       return;
     }
     covariance_.diagonal() += period * options_.drift_intensity;
@@ -210,7 +240,7 @@ class ParameterIdentifier {
     prefiltered_x_ = f.a * prefiltered_x_ + f.g * (previous_measured_ + measured);
     prefiltered_u_ = f.a * prefiltered_u_ + f.g * (u_held + u_held);
     previous_measured_ = measured;
-    for (int j = 0; j < n; ++j)
+    for (int j = 1; j < n; ++j)  // state 1 is always measured (the constructor checks it)
       if (!options_.measured[j])
         prefiltered_x_(j) = options_.filter_rate * (measured(j - 1) - prefiltered_x_(j - 1)) / integrator_gain_[j - 1];
   }
@@ -222,12 +252,181 @@ class ParameterIdentifier {
     StepTerms before, after;
     terms(previous_x_, u_before, before);
     terms(signal, u, after);
+    last_input_ = u;
     filtered_x_ = f.a * filtered_x_ + f.g * (previous_x_ + signal);
     filtered_known_ = f.a * filtered_known_ + f.g * (before.known + after.known);
     filtered_regressor_ = f.a * filtered_regressor_ + f.g * (before.regressor + after.regressor);
     previous_x_ = signal;
     regression_.y = options_.filter_rate * (signal - filtered_x_) - filtered_known_;
     regression_.regressor = filtered_regressor_;
+  }
+
+  // The stationary covariances of the filtered sensor noise, A = E[F δx̂ F δx̂ᵀ] and
+  // B = E[F δx̂ δx̂ᵀ], from the impulse responses of the same discrete filters, per sensor.
+  void compute_noise_covariances(double period) {
+    noise_period_ = period;
+    const double half = 0.5 * options_.filter_rate * period;
+    const Trapezoid f{(1.0 - half) / (1.0 + half), half / (1.0 + half)};
+    const long length = static_cast<long>(std::ceil(30.0 / (options_.filter_rate * period))) + 8;
+    noise_a_.setZero();
+    noise_b_.setZero();
+    for (int k = 0; k < n; ++k) {
+      if (!options_.measured[k] || !(options_.sensor_sd(k) > 0.0)) continue;
+      const double variance = options_.sensor_sd(k) * options_.sensor_sd(k);
+      StateVector raw_before = StateVector::Zero(), pre = StateVector::Zero(), hat_before = StateVector::Zero(),
+                  filtered = StateVector::Zero();
+      for (long t = 0; t < length; ++t) {
+        StateVector raw = StateVector::Zero();
+        if (t == 0) raw(k) = 1.0;
+        StateVector hat = raw;
+        if (reconstructs_) {
+          pre = f.a * pre + f.g * (raw_before + raw);
+          hat = pre;
+          for (int j = 1; j < n; ++j)
+            if (!options_.measured[j])
+              hat(j) = options_.filter_rate * (raw(j - 1) - pre(j - 1)) / integrator_gain_[j - 1];
+        }
+        filtered = f.a * filtered + f.g * (hat_before + hat);
+        noise_a_ += variance * filtered * filtered.transpose();
+        noise_b_ += variance * filtered * hat.transpose();
+        raw_before = raw;
+        hat_before = hat;
+      }
+    }
+  }
+
+  // One sample of the bias-compensated normal equations, their solution and its sandwich σ.
+  void compensate_and_solve(double period) {
+    if (period != noise_period_) compute_noise_covariances(period);
+    const StateVector& at = previous_x_;  // the signal the regressors were evaluated at last
+    StepTerms centre, shifted;
+    terms(at, last_input_, centre);
+    Eigen::Matrix<double, m, n> slopes[n];  // slopes[l].col(i) = ∂ψ_i/∂x̂_l
+    StateVector known_slopes[n];            // known_slopes[l](i) = ∂k_i/∂x̂_l
+    for (int l = 0; l < n; ++l) {
+      StateVector probe = at;
+      const double step = 1e-6 * std::max(1.0, std::abs(at(l)));
+      probe(l) += step;
+      terms(probe, last_input_, shifted);
+      slopes[l] = (shifted.regressor - centre.regressor) / step;
+      known_slopes[l] = (shifted.known - centre.known) / step;
+    }
+    ParameterVector moment_here = ParameterVector::Zero();
+    ParameterMatrix information_here = ParameterMatrix::Zero();
+    for (int i = 0; i < n; ++i) {
+      const auto psi = filtered_regressor_.col(i);
+      if (psi.isZero(0.0)) continue;
+      Eigen::Matrix<double, m, n> jacobian;
+      StateVector known_gradient;
+      for (int l = 0; l < n; ++l) {
+        jacobian.col(l) = slopes[l].col(i);
+        known_gradient(l) = known_slopes[l](i);
+      }
+      const ParameterMatrix noise_in_regressor = jacobian * noise_a_ * jacobian.transpose();
+      const ParameterVector noise_cross =
+          jacobian * (options_.filter_rate * (noise_b_.col(i) - noise_a_.col(i)) - noise_a_ * known_gradient);
+      const double weight = 1.0 / (options_.equation_sd(i) * options_.equation_sd(i));
+      const double y = regression_.y(i);
+      information_here.noalias() += weight * (psi * psi.transpose() - noise_in_regressor);
+      moment_here.noalias() += weight * (psi * y - noise_cross);
+    }
+    information_ += information_here;
+    moment_ += moment_here;
+    // The score of the normal equations over a block is a_b − B_b ϑ: its second moments are
+    // kept so that the long-run variance is evaluated at the current estimate, not at the
+    // estimates each block had.
+    block_moment_ += moment_here;
+    block_information_ += information_here;
+    const bool block_ends = ++block_samples_ >= static_cast<long>(std::ceil(16.0 * filter_memory() / period));
+    if (block_ends) {
+      const Eigen::Map<const Eigen::Matrix<double, m * m, 1>> b(block_information_.data());
+      moment_moment_.noalias() += block_moment_ * block_moment_.transpose();
+      moment_information_.noalias() += block_moment_ * b.transpose();
+      information_information_.noalias() += b * b.transpose();
+      block_moment_.setZero();
+      block_information_.setZero();
+      block_samples_ = 0;
+    }
+    solve(block_ends);
+  }
+
+  // M(ϑ) = Σ_b (a_b − B_b ϑ)(a_b − B_b ϑ)ᵀ from the blocks' second moments.
+  ParameterMatrix score_variance_at(const ParameterVector& v) const {
+    // B_b ϑ = (ϑᵀ ⊗ I) vec(B_b): with K = ϑᵀ ⊗ I (m × m²), M = S_aa − S_aB Kᵀ − K S_aBᵀ + K S_BB Kᵀ.
+    Eigen::Matrix<double, m, m * m> k = Eigen::Matrix<double, m, m * m>::Zero();
+    for (int col = 0; col < m; ++col) k.template block<m, m>(0, col * m) = v(col) * ParameterMatrix::Identity();
+    const Eigen::Matrix<double, m, m * m> kb = k * information_information_;
+    ParameterMatrix out = moment_moment_;
+    const ParameterMatrix cross = moment_information_ * k.transpose();
+    out -= cross + cross.transpose();
+    out.noalias() += kb * k.transpose();
+    return out;
+  }
+
+  ParameterVector prior_precision_vector() const {
+    ParameterVector precision = ParameterVector::Zero();
+    for (int j = 0; j < m; ++j)
+      if (options_.prior_sd(j) > 0.0) precision(j) = 1.0 / (options_.prior_sd(j) * options_.prior_sd(j));
+    return precision;
+  }
+
+  // ϑ̂ from the normal equations with the prior (a parameter with prior σ 0 stays at its
+  // initial value); the previous estimate is kept while they are not yet positive definite.
+  void solve(bool update_covariance) {
+    ParameterMatrix system = information_;
+    ParameterVector rhs = moment_;
+    // The compensated information is an estimate: along a direction where it is small next to
+    // the prior's precision (or negative: the noise subtracted exceeds what the data hold) the
+    // data's pull away from the prior is noise, and is shrunk by λ/(λ + p) (0 for λ ≤ 0).
+    const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(information_);
+    const ParameterMatrix& basis = eigen.eigenvectors();
+    ParameterVector kept = ParameterVector::Zero();
+    {
+      ParameterVector values = eigen.eigenvalues();
+      ParameterVector projected = basis.transpose() * moment_;
+      const ParameterVector centre = basis.transpose() * initial_;
+      for (int k = 0; k < m; ++k) {
+        const double lambda = std::max(values(k), 0.0);
+        const double prior = basis.col(k).cwiseAbs2().dot(prior_precision_vector());
+        const double keep = lambda > 0.0 ? lambda / (lambda + prior) : 0.0;
+        projected(k) = lambda * centre(k) + keep * (projected(k) - lambda * centre(k));
+        kept(k) = keep;
+        values(k) = lambda;
+      }
+      system = basis * values.asDiagonal() * basis.transpose();
+      rhs = basis * projected;
+    }
+    ParameterVector prior_precision = ParameterVector::Zero();
+    for (int j = 0; j < m; ++j)
+      if (options_.prior_sd(j) > 0.0) prior_precision(j) = 1.0 / (options_.prior_sd(j) * options_.prior_sd(j));
+    system.diagonal() += prior_precision;
+    rhs += prior_precision.cwiseProduct(initial_);
+    for (int j = 0; j < m; ++j) {
+      if (options_.prior_sd(j) > 0.0) continue;
+      rhs -= system.col(j) * initial_(j);
+      system.row(j).setZero();
+      system.col(j).setZero();
+      system(j, j) = 1.0;
+      rhs(j) = initial_(j);
+    }
+    const Eigen::LLT<ParameterMatrix> factor(system);
+    if (factor.info() != Eigen::Success) return;
+    const ParameterVector solution = factor.solve(rhs);
+    if (!solution.allFinite()) return;
+    estimate_ = solution;
+    for (int j = 0; j < m; ++j) estimate_(j) = std::clamp(estimate_(j), options_.lower(j), options_.upper(j));
+    if (!update_covariance) return;
+    // The scores' variance shrunk as the data were: a direction the data do not inform keeps
+    // the prior's σ.
+    ParameterMatrix meat = basis.transpose() * score_variance_at(estimate_) * basis;
+    meat = (kept.asDiagonal() * meat * kept.asDiagonal()).eval();
+    meat = (basis * meat * basis.transpose()).eval();
+    meat.diagonal() += prior_precision;
+    for (int j = 0; j < m; ++j)
+      if (!(options_.prior_sd(j) > 0.0)) meat.row(j).setZero(), meat.col(j).setZero();
+    const ParameterMatrix inverse = factor.solve(ParameterMatrix::Identity());
+    covariance_ = inverse * meat * inverse;
+    covariance_ = 0.5 * (covariance_ + covariance_.transpose()).eval();
   }
 
   // Time for the filters' impulse response to fall below 1 % of its peak: e^{−λt} = 0.01 for
@@ -280,6 +479,14 @@ class ParameterIdentifier {
     for (int i = 0; i < n; ++i)
       if (!(options_.equation_sd(i) > 0.0) || !std::isfinite(options_.equation_sd(i)))
         fail("equation_sd(" + std::to_string(i) + ") must be positive and finite");
+    bool noisy = false;
+    for (int i = 0; i < n; ++i) {
+      if (!(options_.sensor_sd(i) >= 0.0) || !std::isfinite(options_.sensor_sd(i)))
+        fail("sensor_sd(" + std::to_string(i) + ") must be >= 0 and finite");
+      noisy = noisy || (options_.measured[i] && options_.sensor_sd(i) > 0.0);
+    }
+    if (noisy && !options_.drift_intensity.isZero(0.0))
+      fail("the bias compensation (sensor_sd set) needs constant parameters: drift_intensity must be 0");
   }
 
   // β of step j − 1, which must be a known integrator from a measured state into the unmeasured
@@ -321,6 +528,23 @@ class ParameterIdentifier {
   Regression regression_;
   bool reconstructs_ = false;
   bool initialized_ = false;
+  // The bias-compensated estimator (Options::sensor_sd set).
+  bool compensates_ = false;
+  bool warm_up_ = false;
+  ParameterVector initial_ = ParameterVector::Zero();
+  double last_input_ = 0.0;
+  double noise_period_ = 0.0;
+  StateMatrix noise_a_ = StateMatrix::Zero();
+  StateMatrix noise_b_ = StateMatrix::Zero();
+  ParameterMatrix information_ = ParameterMatrix::Zero();
+  ParameterVector moment_ = ParameterVector::Zero();
+  ParameterVector block_moment_ = ParameterVector::Zero();
+  ParameterMatrix block_information_ = ParameterMatrix::Zero();
+  ParameterMatrix moment_moment_ = ParameterMatrix::Zero();                    // Σ_b a_b a_bᵀ
+  Eigen::Matrix<double, m, m * m> moment_information_ = Eigen::Matrix<double, m, m * m>::Zero();  // Σ_b a_b vec(B_b)ᵀ
+  Eigen::Matrix<double, m * m, m * m> information_information_ =
+      Eigen::Matrix<double, m * m, m * m>::Zero();  // Σ_b vec(B_b) vec(B_b)ᵀ
+  long block_samples_ = 0;
   long excluded_samples_ = 0;
   long skipped_samples_ = 0;
 };

@@ -2,6 +2,8 @@
 // → trace rows.
 #include "backstep/scenarios/ehss_simulation.hpp"
 
+#include "ehss_identifier.hpp"
+
 #include <algorithm>
 #include <cfloat>
 #include <cstdio>
@@ -612,52 +614,6 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
   return result;
 }
 
-// The modular design's identifier: ϑ = [θ; b2, b3, b5] around the nominal values, the
-// sensors' σ through the filters' high pass as each step's equation error.
-ParameterIdentifier<ControllerModel> make_identifier(const EhssScenario& s, const ControllerModel& model) {
-  const EhssModularTuning& tuning = s.modular;
-  const ControllerModel::Parameters nominal = model.nominal_parameters();
-  ParameterIdentifier<ControllerModel>::ParameterVector magnitude;
-  magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
-  ParameterIdentifier<ControllerModel>::Options options;
-  options.filter_rate = tuning.filter_rate_rad_s;
-  options.prior_sd = s.gamma * tuning.prior_sd * magnitude;
-  options.drift_intensity = s.gamma * s.gamma * tuning.drift_per_s * magnitude.cwiseAbs2();
-  // Never below the default σ's: the factor also covers the model's own errors, which do not
-  // shrink with the noise (trusting quieter sensors more let those errors into the estimates).
-  const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
-                                    (s.sampling.noise ? std::max(1.0, s.sampling.noise_scale) : 1.0);
-  options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
-  ParameterIdentifier<ControllerModel>::ParameterVector centre;
-  centre << nominal.theta, nominal.b;
-  for (int j = 0; j < centre.size(); ++j) {
-    const double a = centre(j) / tuning.box, b = centre(j) * tuning.box;
-    options.lower(j) = std::min(a, b);
-    options.upper(j) = std::max(a, b);
-  }
-  options.measured = s.sampling.sensors;
-  if (s.estimates == EhssEstimates::truth) {
-    // The oracle: the rig's own parameters, held (its box widened to hold them).
-    const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
-    ParameterIdentifier<ControllerModel>::ParameterVector stacked;
-    stacked << truth.theta, truth.b;
-    options.prior_sd.setZero();
-    options.lower = options.lower.cwiseMin(stacked);
-    options.upper = options.upper.cwiseMax(stacked);
-    return ParameterIdentifier<ControllerModel>(model, options, truth);
-  }
-  return ParameterIdentifier<ControllerModel>(model, options, nominal);
-}
-
-// |x̄3| (spool, per unit) beyond which the real plant's flow no longer follows the model: the
-// stroke limit less the margin; +∞ elsewhere.
-ControllerModel::State model_limit(const EhssScenario& s, const ControllerModel& model) {
-  ControllerModel::State limit = ControllerModel::State::Constant(std::numeric_limits<double>::infinity());
-  if (s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
-    limit(3) = (1.0 - s.modular.saturation_margin) * s.spool_stroke_limit_m / model.scaling().spool_m;
-  return limit;
-}
-
 template <class Controller>
 EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
                           const ControllerModel& model, const GenericController& generic,
@@ -670,9 +626,9 @@ EhssRunResult run_sampled(const EhssScenario& s, const Controller& controller,
       std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
       if (s.modular.state_filter) filter.emplace(make_filter(s, model));
       return run_sampled_dsp(s, controller,
-                             sim::SampledModularController<Controller>(controller, make_identifier(s, model),
+                             sim::SampledModularController<Controller>(controller, detail::make_ehss_identifier(s, model),
                                                                        make_sampled_options(s, model), std::move(filter),
-                                                                       model_limit(s, model)),
+                                                                       detail::ehss_model_limit(s, model)),
                              model, generic, sink);
     }
   }
@@ -820,6 +776,59 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
 }
 
 }  // namespace
+
+namespace detail {
+
+// The modular design's identifier: ϑ = [θ; b2, b3, b5] around the nominal values, the
+// sensors' σ through the filters' high pass as each step's equation error.
+ParameterIdentifier<ControllerModel> make_ehss_identifier(const EhssScenario& s, const ControllerModel& model) {
+  const EhssModularTuning& tuning = s.modular;
+  const ControllerModel::Parameters nominal = model.nominal_parameters();
+  ParameterIdentifier<ControllerModel>::ParameterVector magnitude;
+  magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
+  ParameterIdentifier<ControllerModel>::Options options;
+  options.filter_rate = tuning.filter_rate_rad_s;
+  options.prior_sd = s.gamma * tuning.prior_sd * magnitude;
+  options.drift_intensity = s.gamma * s.gamma * tuning.drift_per_s * magnitude.cwiseAbs2();
+  // Never below the default σ's: the factor also covers the model's own errors, which do not
+  // shrink with the noise (trusting quieter sensors more let those errors into the estimates).
+  const ehss::PhysicalState sigma = default_sensor_noise(model.nominal()) *
+                                    (s.sampling.noise ? std::max(1.0, s.sampling.noise_scale) : 1.0);
+  options.equation_sd = tuning.equation_sd_factor * tuning.filter_rate_rad_s * model.to_model(sigma).cwiseAbs();
+  ParameterIdentifier<ControllerModel>::ParameterVector centre;
+  centre << nominal.theta, nominal.b;
+  for (int j = 0; j < centre.size(); ++j) {
+    const double a = centre(j) / tuning.box, b = centre(j) * tuning.box;
+    options.lower(j) = std::min(a, b);
+    options.upper(j) = std::max(a, b);
+  }
+  options.measured = s.sampling.sensors;
+  // The sensors' own σ (and the encoder's rounding), for the errors-in-variables compensation.
+  const sim::MeasurementModel<5>::Options sensors = make_measurement(s, model).options();
+  options.sensor_sd = (sensors.noise_sd.cwiseAbs2() + sensors.quantum.cwiseAbs2() / 12.0).cwiseSqrt();
+  if (s.estimates == EhssEstimates::truth) {
+    // The oracle: the rig's own parameters, held (its box widened to hold them).
+    const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
+    ParameterIdentifier<ControllerModel>::ParameterVector stacked;
+    stacked << truth.theta, truth.b;
+    options.prior_sd.setZero();
+    options.lower = options.lower.cwiseMin(stacked);
+    options.upper = options.upper.cwiseMax(stacked);
+    return ParameterIdentifier<ControllerModel>(model, options, truth);
+  }
+  return ParameterIdentifier<ControllerModel>(model, options, nominal);
+}
+
+// |x̄3| (spool, per unit) beyond which the real plant's flow no longer follows the model: the
+// stroke limit less the margin; +∞ elsewhere.
+ControllerModel::State ehss_model_limit(const EhssScenario& s, const ControllerModel& model) {
+  ControllerModel::State limit = ControllerModel::State::Constant(std::numeric_limits<double>::infinity());
+  if (s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
+    limit(3) = (1.0 - s.modular.saturation_margin) * s.spool_stroke_limit_m / model.scaling().spool_m;
+  return limit;
+}
+
+}  // namespace detail
 
 PidGains PidGains::tuned_for(const ehss::PhysicalParameters& nominal) {
   const double velocity_gain = nominal.flow_gain_m2_per_s_sqrt_pa *

@@ -198,6 +198,63 @@ std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spre
   return runs;
 }
 
+std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double spread) {
+  std::vector<StudyRun> runs;
+  // The modular design adapting, frozen and as the oracle, and PID, as a drive runs them.
+  auto drive_run = [](EhssCase c, const std::string& group, const std::string& setting, double rate_hz,
+                      const std::string& suffix) {
+    const bool pid = setting == "pid";
+    StudyRun run = make_design_run(c, group, pid ? "pid" : setting == "adaptive" ? "adaptive" : "non-adaptive",
+                                   pid ? EhssDesign::thesis : EhssDesign::modular, suffix);
+    if (setting == "oracle") {
+      run.controller = "oracle";
+      run.scenario.gamma = 1.0;
+      run.scenario.estimates = EhssEstimates::truth;
+      run.name += "_oracle";
+    }
+    run.scenario.sampling.sample_rate_hz = rate_hz;
+    run.scenario.sampling.noise = true;
+    run.keep_trace = false;
+    return run;
+  };
+  for (int draw = 0; draw < draws; ++draw) {
+    std::mt19937_64 rng(seed + static_cast<std::uint64_t>(draw));  // the robustness study's plants
+    const ehss::PhysicalParameters plant = perturbed(rng, spread);
+    for (EhssCase c : {EhssCase::step, EhssCase::sine})
+      for (double rate : {5e3, 2e3})
+        for (const char* setting : {"adaptive", "non-adaptive", "oracle", "pid"}) {
+          char suffix[48];
+          std::snprintf(suffix, sizeof suffix, "_rig_%gkHz_draw%03d", rate / 1e3, draw);
+          StudyRun run = drive_run(c, "rig", setting, rate, suffix);
+          run.scenario.plant_parameters = plant;
+          run.scenario.sampling.seed = static_cast<std::uint64_t>(draw) + 1;
+          run.draw = draw;
+          runs.push_back(run);
+        }
+  }
+  const std::pair<const char*, std::array<bool, 5>> sensor_sets[] = {
+      {"all", kEveryEhssSensor}, {"x_L,P_L,x_v", {true, false, true, true, false}}, {"x_L,P_L", {true, false, true, false, false}}};
+  for (EhssCase c : {EhssCase::step, EhssCase::sine})
+    for (double rate : {1e3, 2e3, 5e3, 10e3})
+      for (const auto& [label, sensors] : sensor_sets)
+        for (const char* setting : {"adaptive", "robust", "pid"}) {
+          if (std::string(setting) == "adaptive" && !sensors[3]) continue;  // the identifier needs x_v
+          char suffix[64];
+          std::snprintf(suffix, sizeof suffix, "_sensors_%s_%gkHz", label, rate / 1e3);
+          StudyRun run = std::string(setting) == "robust"
+                             ? make_design_run(c, "sensors", "adaptive", EhssDesign::robust, suffix)
+                             : drive_run(c, "sensors", setting, rate, suffix);
+          run.scenario.sampling.sample_rate_hz = rate;
+          run.scenario.sampling.noise = true;
+          run.scenario.sampling.seed = 1;
+          run.scenario.sampling.sensors = sensors;
+          run.gains = label;  // the sensor set, for the table
+          run.keep_trace = false;
+          runs.push_back(run);
+        }
+  return runs;
+}
+
 std::vector<double> sampled_study_rates_hz(bool long_study) {
   if (long_study) return {0.0, 1e3, 2e3, 5e3, 10e3, 20e3, 50e3, 100e3};
   return {0.0, 1e3, 5e3, 20e3};
@@ -389,6 +446,97 @@ void write_robustness_markdown(const std::vector<StudyRunResult>& results,
         << (values.empty() ? "" : number(quantile(values, 0.95))) << " | "
         << (values.empty() ? "" : number(quantile(values, 1.0))) << " | " << failures[key] << " |\n";
   }
+  write_file_atomically(path, out.str());
+}
+
+std::string number3(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", v);
+  return text;
+}
+
+void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
+  struct Cell {
+    std::vector<double> max_errors, rms_after_2s;
+    int draws = 0, failures = 0;
+  };
+  // (case, rate) -> controller -> cell
+  std::map<std::pair<std::string, double>, std::map<std::string, Cell>> table;
+  for (const StudyRunResult& r : results) {
+    if (r.run.group != "rig") continue;
+    Cell& cell = table[{case_name(r.run.scenario.reference_case), r.run.scenario.sampling.sample_rate_hz}][r.run.controller];
+    ++cell.draws;
+    if (!r.ok()) {
+      ++cell.failures;
+      continue;
+    }
+    cell.max_errors.push_back(r.result.max_abs_error_m);
+    if (std::isfinite(r.result.rms_error_after_2s_m)) cell.rms_after_2s.push_back(r.result.rms_error_after_2s_m);
+  }
+  std::ostringstream out;
+  out << "| case | rate | controller | draws | failures | median max \\|e\\| (m) | worst max \\|e\\| (m) "
+         "| median RMS e, t ≥ 2 s (m) | median / γ = 0 | median / oracle |\n"
+         "|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& [key, cells] : table) {
+    const bool sine = key.first == "sine";
+    auto median_of = [&](const std::string& controller) {
+      const auto found = cells.find(controller);
+      if (found == cells.end()) return std::nan("");
+      const std::vector<double>& values = sine ? found->second.rms_after_2s : found->second.max_errors;
+      return values.empty() ? std::nan("") : quantile(values, 0.5);
+    };
+    for (const char* controller : {"adaptive", "non-adaptive", "oracle", "pid"}) {
+      const auto found = cells.find(controller);
+      if (found == cells.end()) continue;
+      const Cell& cell = found->second;
+      const double median = median_of(controller);
+      out << "| " << key.first << " | " << format_number(key.second / 1e3) << " kHz | "
+          << (std::string(controller) == "non-adaptive" ? "modular, γ = 0" : std::string(controller) == "adaptive" ? "modular" : controller)
+          << " | " << cell.draws << " | " << cell.failures << " | "
+          << (cell.max_errors.empty() ? "" : number3(quantile(cell.max_errors, 0.5))) << " | "
+          << (cell.max_errors.empty() ? "" : number3(quantile(cell.max_errors, 1.0))) << " | "
+          << (cell.rms_after_2s.empty() ? "" : number3(quantile(cell.rms_after_2s, 0.5))) << " | "
+          << number3(median / median_of("non-adaptive")) << " | " << number3(median / median_of("oracle")) << " |\n";
+    }
+  }
+  out << "\nRatios compare the medians of max |e| (step) or of RMS e over t ≥ 2 s (sine).\n";
+  write_file_atomically(path, out.str());
+}
+
+void write_sensors_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
+  std::vector<double> rates;
+  std::map<std::tuple<std::string, std::string, std::string>, std::map<double, std::string>> table;
+  for (const StudyRunResult& r : results) {
+    if (r.run.group != "sensors") continue;
+    const EhssScenario& s = r.run.scenario;
+    const double rate = s.sampling.sample_rate_hz;
+    if (std::find(rates.begin(), rates.end(), rate) == rates.end()) rates.push_back(rate);
+    std::string cell;
+    if (r.ok()) {
+      cell = number3(r.result.max_abs_error_m);
+      if (std::isfinite(r.result.rms_error_after_2s_m)) cell += " / " + number3(r.result.rms_error_after_2s_m);
+    } else {
+      cell = "failed at " + format_number(r.result.outcome.last_output_time) + " s";
+    }
+    const std::string controller = r.run.controller == "pid" ? "pid" : r.run.controller + " (" + r.run.design + ")";
+    table[{case_name(s.reference_case), controller, r.run.gains}][rate] = cell;
+  }
+  std::sort(rates.begin(), rates.end());
+  std::ostringstream out;
+  out << "| case | controller | sensors |";
+  for (double rate : rates) out << ' ' << format_number(rate / 1e3) << " kHz |";
+  out << "\n|---|---|---|";
+  for (std::size_t i = 0; i < rates.size(); ++i) out << "---|";
+  out << "\n";
+  for (const auto& [key, cells] : table) {
+    out << "| " << std::get<0>(key) << " | " << std::get<1>(key) << " | " << std::get<2>(key) << " |";
+    for (double rate : rates) {
+      const auto found = cells.find(rate);
+      out << ' ' << (found == cells.end() ? std::string() : found->second) << " |";
+    }
+    out << "\n";
+  }
+  out << "\nmax |e| (m); for the sine, max |e| / RMS e over t ≥ 2 s (m). Default noise, seed 1, nominal rig.\n";
   write_file_atomically(path, out.str());
 }
 

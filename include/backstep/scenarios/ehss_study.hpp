@@ -61,6 +61,14 @@ std::vector<double> sampled_study_rates_hz(bool long_study);
 /// each goal holds, and which sensor's noise the error comes from.
 std::vector<StudyRun> noise_scale_runs();
 
+/// The rig as a drive has it (sensors x_L, P_L, x_v, 1 µm encoder, the default noise): `draws`
+/// plants within ±spread (the robustness study's, same seeds), step and sine, at 5 and 2 kHz:
+/// the modular design adapting, with γ = 0, and with the rig's true parameters (the oracle),
+/// and PID (group "rig"); and on the nominal rig at 1, 2, 5, 10 kHz the sensor sets all,
+/// x_L,P_L,x_v and x_L,P_L for the modular design (where it runs), the robust design and PID
+/// (group "sensors").
+std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double spread);
+
 /// Runs everything on `jobs` threads (fewer if the system gives fewer); progress(done, total,
 /// elapsed_s, name) after each run. After request_stop() no further run starts and the running
 /// ones stop at their next row (their traces kept as partial files); the runs never started
@@ -83,5 +91,11 @@ void write_robustness_markdown(const std::vector<StudyRunResult>& results,
 void write_sampled_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
 /// The noise-scale runs as a table of (case, controller) against σ scale.
 void write_noise_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
+/// The "rig" runs per case, rate and controller: draws, median and worst max |e|, median RMS e
+/// over t ≥ 2 s, failures, and the medians relative to γ = 0 and to the oracle on the same plants.
+void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
+/// The "sensors" runs as a table of (case, controller, sensors) against sample rate: max |e|
+/// (and, for the sine, RMS e over t ≥ 2 s).
+void write_sensors_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
 
 }  // namespace backstep::sim
