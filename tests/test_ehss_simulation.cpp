@@ -586,6 +586,18 @@ TEST(EhssSaturation, ModularDesignCompletesTheStepOnAOneMillimetreStrokeAndSettl
   EXPECT_LE(modular.max_abs_error_m, baseline.max_abs_error_m);
 }
 
+// A stroke far too short for the step: the run stops, and says the actuator is at its limit
+// rather than that the loop diverged.
+TEST(EhssSaturation, AnActuatorAtItsLimitIsToldFromADivergingLoop) {
+  EhssScenario s = modular_on_drive_sensors(EhssCase::step, 5e3, true);
+  s.spool_stroke_limit_m = 3e-4;
+  MemoryTrace trace;
+  const EhssRunResult r = run_ehss_simulation(s, trace);
+  ASSERT_FALSE(r.outcome.completed);
+  EXPECT_EQ(r.outcome.failure.rfind("saturated:", 0), 0u) << r.outcome.failure;
+  EXPECT_NE(r.outcome.failure.find("cannot follow the reference"), std::string::npos) << r.outcome.failure;
+}
+
 TEST(EhssSaturation, ModularDesignCompletesTheSineOnAThirdOfAMillimetreStroke) {
   const EhssRunResult modular = with_stroke(modular_on_drive_sensors(EhssCase::sine, 5e3, true), 3e-4);
   ASSERT_TRUE(modular.outcome.completed) << modular.outcome.failure;

@@ -52,6 +52,9 @@ class SimulationResult:
     settling_time_s (step; None for the sine), rms_error_after_2s_m (None for runs shorter than
     2 s), rows, wall_time_s. ``statistics``: CVODE's counters (steps, rhs_evaluations, ...).
     ``modes``: the linearized loop's modes every 10 ms (``modes=True``), else None.
+    ``estimates``: the modular design's identified parameters at the end of the run, per unit,
+    by name (theta1 ... theta6, b2, b3, b5): value, sd, truth (the simulated rig's), at_bound;
+    empty for the other designs.
     """
 
     trace: Any
@@ -59,6 +62,7 @@ class SimulationResult:
     statistics: Dict[str, Any]
     modes: Any = None
     columns: List[str] = field(default_factory=list)
+    estimates: Dict[str, Dict[str, Any]] = field(default_factory=dict)
 
 
 # ---- argument checks: types here, values in the C++ library (the CLI's rules) ----------------
@@ -244,7 +248,7 @@ def simulate(
         trace = pandas.DataFrame(trace, columns=columns)
         if mode_table is not None:
             mode_table = pandas.DataFrame(mode_table)
-    result = SimulationResult(trace, out["metrics"], out["statistics"], mode_table, columns)
+    result = SimulationResult(trace, out["metrics"], out["statistics"], mode_table, columns, out["estimates"])
     if not out["completed"]:
         raise SimulationError(out["last_output_time_s"], out["failure"], result)
     return result

@@ -149,6 +149,16 @@ py::dict run_simulation(const EhssRunOptions& options, const StopToken* stop) {
   out["metrics"] = metrics_dict(result);
   out["statistics"] = statistics_dict(result.outcome.statistics);
   out["modes"] = options.modes ? py::object(modes_dict(result.modes)) : py::object(py::none());
+  py::dict estimates;  // the modular design's identified parameters at the end
+  for (const auto& e : result.estimates) {
+    py::dict entry;
+    entry["value"] = e.value;
+    entry["sd"] = e.sd;
+    entry["truth"] = e.truth;
+    entry["at_bound"] = e.at_bound;
+    estimates[py::str(e.name)] = entry;
+  }
+  out["estimates"] = estimates;
   return out;
 }
 

@@ -32,11 +32,18 @@ PARITY_CASES = [
       "--seed", "7", "--delay-samples", "1"],
      {"case": "sine", "duration": 0.5, "design": "modular", "sample_rate": 5000, "noise": True, "seed": 7,
       "delay_samples": 1}),
+    (["--duration", "0.3", "--design", "modular", "--sample-rate", "5000", "--noise", "on", "--sensors", "all",
+      "--position-resolution", "0"],
+     {"duration": 0.3, "design": "modular", "sample_rate": 5000, "noise": True, "sensors": ["x_L", "v_L", "P_L", "x_v", "v_v"],
+      "position_resolution": 0.0}),
+    (["--duration", "0.3", "--design", "modular", "--sample-rate", "5000", "--noise", "on", "--estimates", "true"],
+     {"duration": 0.3, "design": "modular", "sample_rate": 5000, "noise": True, "estimates": "true"}),
 ]
 
 
 @pytest.mark.parametrize("arguments, kwargs", PARITY_CASES,
-                         ids=["step", "sine", "sampled-robust-sine", "sampled-modular-sine"])
+                         ids=["step", "sine", "sampled-robust-sine", "sampled-modular-sine", "every-sensor",
+                              "oracle"])
 def test_the_trace_equals_the_cli_csv_to_its_precision(ehss_sim, tmp_path, arguments, kwargs):
     status, err = ehss_sim([*arguments, "--out", "trace.csv"], tmp_path)
     assert status == 0, err
@@ -66,6 +73,19 @@ def test_the_result_carries_metrics_statistics_and_typed_columns():
     assert stats["steps"] > 0 and stats["rhs_evaluations"] >= stats["steps"]
     assert stats["jacobian_evaluations"] > 0
     assert result.modes is None
+
+
+def test_the_modular_design_reports_each_estimate_with_its_sigma_and_the_rigs_value():
+    result = ehss.simulate(duration=0.3, design="modular", sample_rate=5000, noise=True, estimates="true")
+    assert sorted(result.estimates) == sorted(["theta1", "theta2", "theta3", "theta4", "theta5", "theta6",
+                                               "b2", "b3", "b5"])
+    for name, e in result.estimates.items():
+        assert e["value"] == e["truth"], name  # the oracle holds the rig's parameters
+        assert e["sd"] == 0.0 and not e["at_bound"], name
+    adapting = ehss.simulate(duration=0.3, design="modular", sample_rate=5000, noise=True)
+    assert all(e["sd"] > 0.0 for e in adapting.estimates.values())
+    assert "b3_sd" in adapting.columns and "v_L_meas" not in adapting.columns
+    assert ehss.simulate(duration=0.05).estimates == {}
 
 
 def test_a_pandas_frame_when_asked_for():
@@ -135,6 +155,10 @@ REFUSALS = [
     ("--delay-samples -1 --sample-rate 5000", {"delay_samples": -1, "sample_rate": 5000}, "delay_samples"),
     ("--delay-samples 1.5 --sample-rate 5000", {"delay_samples": 1.5, "sample_rate": 5000}, "delay_samples"),
     ("--delay-samples 2", {"delay_samples": 2}, "delay_samples"),  # needs a sample rate
+    ("--sensors x_L,speed --sample-rate 5000", {"sensors": "x_L,speed", "sample_rate": 5000}, "sensors"),
+    ("--sensors P_L,x_v --sample-rate 5000", {"sensors": ["P_L", "x_v"], "sample_rate": 5000}, "sensors"),
+    ("--position-resolution -1e-6", {"position_resolution": -1e-6}, "position_resolution"),
+    ("--estimates true", {"estimates": "true"}, "estimates"),  # the modular design's oracle
     ("--spool-limit 0", {"spool_limit": 0}, "spool_limit"),
     ("--spool-limit -1e-3", {"spool_limit": -1e-3}, "spool_limit"),
     ("--spool-limit nan", {"spool_limit": NAN}, "spool_limit"),

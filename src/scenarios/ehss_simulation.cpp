@@ -254,6 +254,16 @@ double command_limit_model(const EhssScenario& s, const ControllerModel& model) 
                                        : std::numeric_limits<double>::infinity();
 }
 
+// The limit of the spool command the plant receives (m; +∞ = none): PID's own, the scenario's,
+// and for the modular design the stroke (make_sampled_options).
+double applied_command_limit_m(const EhssScenario& s) {
+  double limit = s.spool_command_limit_m > 0.0 ? s.spool_command_limit_m : std::numeric_limits<double>::infinity();
+  if (s.controller_kind == EhssControllerKind::pid) return std::min(limit, s.pid.spool_limit_m);
+  if (runs_modular(s) && s.sampling.sampled() && s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
+    limit = std::min(limit, s.spool_stroke_limit_m);
+  return limit;
+}
+
 // Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
 void check_divergence(double t, double error_m, double load_pressure_pa, double supply_pressure_pa) {
   std::ostringstream message;
@@ -432,7 +442,7 @@ class RowWriter {
   RowWriter(const EhssScenario& s, std::vector<std::string> columns, TraceSink& sink,
             EhssRunResult& result, RunMetrics& metrics)
       : s_(s), sink_(sink), result_(result), metrics_(metrics), columns_(std::move(columns)),
-        row_(columns_.size()) {
+        row_(columns_.size()), command_limit_m_(applied_command_limit_m(s)) {
     sink_.header(columns_);
   }
   /// t, y_r, the plant state (SI), u, e; returns the index of the next column.
@@ -449,6 +459,19 @@ class RowWriter {
     metrics_.add(t, last_error_m_);
     result_.peak_abs_u_m = std::max(result_.peak_abs_u_m, std::abs(u_m));
     result_.peak_abs_load_pressure_pa = std::max(result_.peak_abs_load_pressure_pa, std::abs(last_load_pressure_pa_));
+    const bool at_limit = std::abs(u_m) >= (1.0 - 1e-9) * command_limit_m_;
+    if (!at_limit) saturated_since_s_ = std::numeric_limits<double>::quiet_NaN();
+    else if (std::isnan(saturated_since_s_)) saturated_since_s_ = t;
+    if (at_limit && std::abs(last_error_m_) > kDivergedTrackingError_m &&
+        std::abs(last_load_pressure_pa_) < kDivergedLoadPressureFraction * s_.plant_parameters.supply_pressure_pa) {
+      std::ostringstream message;
+      message << "saturated: |e| = " << std::abs(last_error_m_) << " m exceeds " << kDivergedTrackingError_m
+              << " m at t = " << t << " s with the spool command at its limit (" << command_limit_m_
+              << " m) since t = " << saturated_since_s_
+              << " s: the actuator cannot follow the reference (the states stay bounded, |P_L| = "
+              << std::abs(last_load_pressure_pa_) << " Pa)";
+      throw std::runtime_error(message.str());
+    }
     check_divergence(t, last_error_m_, last_load_pressure_pa_, s_.plant_parameters.supply_pressure_pa);
   }
   std::vector<double>& row() { return row_; }
@@ -462,6 +485,8 @@ class RowWriter {
   std::vector<double> row_;
   double last_error_m_ = 0.0;
   double last_load_pressure_pa_ = 0.0;
+  double command_limit_m_;
+  double saturated_since_s_ = std::numeric_limits<double>::quiet_NaN();
 };
 
 // The adaptive controller's rows: z, V, Q and the estimates after the plant's columns; `x` is the
@@ -486,7 +511,7 @@ class AdaptiveRowWriter {
     const double reference_m = controller_.reference()(t) * model_.scaling().length_m;
     // A state past the divergence bounds may lie outside the law's domain: judge it first.
     const ehss::PhysicalState x_physical = model_.to_physical(x_model);
-    check_divergence(t, x_physical(0) - reference_m, x_physical(2), supply_pressure_pa_);
+    check_divergence(t, 0.0, x_physical(2), supply_pressure_pa_);  // the tracking error: in finish()
     controller_.evaluate(x_model, theta_hat, rho_hat, t, out_);
     const double V = lyapunov_ ? lyapunov_->value_from_errors(out_.z, theta_hat, rho_hat)
                                : 0.5 * out_.z.squaredNorm();
