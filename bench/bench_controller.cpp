@@ -118,8 +118,11 @@ BENCHMARK(BM_EhssStep_CasadiGenerated);
 // ParameterIdentifier<ControllerModel>::update (filters, 9-parameter recursive least squares over
 // the three steps with unknowns), as the modular design runs it once per sample beside the law;
 // the state alternates between two nearby points so the filters and the covariance keep moving.
+// state.range(0) = 0: every state measured, recursive least squares; 1: the drive's sensors
+// x_L, P_L, x_v with their σ, the bias-compensated estimator on relative-degree-two filters.
 void BM_EhssIdentifierUpdate(benchmark::State& state) {
   using Identifier = ParameterIdentifier<ehss::ControllerModel>;
+  const bool drive_sensors = state.range(0) == 1;
   const EhssSineCase& ehss = sine_case();
   const ehss::ControllerModel::Parameters nominal = ehss.model.nominal_parameters();
   Identifier::ParameterVector magnitude;
@@ -132,6 +135,11 @@ void BM_EhssIdentifierUpdate(benchmark::State& state) {
   options.lower = -3.0 * magnitude;
   options.upper = 3.0 * magnitude;
   for (int j = 6; j < 9; ++j) options.lower(j) = magnitude(j) / 3.0;  // b2, b3, b5 > 0
+  if (drive_sensors) {
+    options.measured = {true, false, true, true, false};
+    options.sensor_sd = ehss.model.to_model(backstep::sim::default_sensor_noise(ehss.model.nominal())).cwiseAbs();
+    options.drift_intensity.setZero();
+  }
   Identifier identifier(ehss.model, options, nominal);
   const ControllerInputs& in = mid_sine_run_inputs();
   const ehss::ControllerModel::State a = in.x, b = in.x * (1.0 + 1e-4);
@@ -145,7 +153,7 @@ void BM_EhssIdentifierUpdate(benchmark::State& state) {
   }
   report_heap_allocations_per_step(state, allocations_before);
 }
-BENCHMARK(BM_EhssIdentifierUpdate);
+BENCHMARK(BM_EhssIdentifierUpdate)->Arg(0)->Arg(1);
 
 // ---- the closed-loop vector field at the same state ----
 

@@ -36,8 +36,8 @@
 // noise in y to cancel within a block; updated at each block's end): the scatter the estimate
 // actually has, coloured noise and model errors included (docs/identification.md).
 //
-// The compensated estimator starts one filter memory after the first sample, when the filtered
-// noise has become stationary. Samples the model cannot explain (an input at a limit the model
+// The noise covariances subtracted follow the filters' own build-up from their start. Samples
+// the model cannot explain (an input at a limit the model
 // does not describe) are kept out: update(..., informative = false) advances the filters but skips the least-squares step,
 // and so do the samples after it until the filters' memory of it has decayed below 1 %.
 #pragma once
@@ -48,6 +48,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -136,9 +137,6 @@ class ParameterIdentifier {
                                     " is not finite");
     if (!initialized_) {
       initialize(x, u_held);
-      // The compensation subtracts the stationary covariance of the filtered noise: wait until
-      // the filters, started on the first sample, have forgotten their start.
-      if (compensates_) warm_up_ = true;
       return;
     }
     if (!(period > 0.0) || !std::isfinite(period))
@@ -153,8 +151,8 @@ class ParameterIdentifier {
       regress(x, u_held, u_held, filter);  // the held input over the whole period
     }
 
-    if (!informative || warm_up_) excluded_samples_ = static_cast<long>(std::ceil(filter_memory() / period));
-    warm_up_ = false;
+    ++samples_since_start_;
+    if (!informative) excluded_samples_ = static_cast<long>(std::ceil(filter_memory() / period));
     if (excluded_samples_ > 0) {
       --excluded_samples_;
       ++skipped_samples_;
@@ -261,15 +259,17 @@ class ParameterIdentifier {
     regression_.regressor = filtered_regressor_;
   }
 
-  // The stationary covariances of the filtered sensor noise, A = E[F δx̂ F δx̂ᵀ] and
-  // B = E[F δx̂ δx̂ᵀ], from the impulse responses of the same discrete filters, per sensor.
+  // The covariances of the filtered sensor noise, A = E[F δx̂ F δx̂ᵀ] and B = E[F δx̂ δx̂ᵀ], t + 1
+  // samples after the filters started (stationary once t exceeds their memory), from the impulse
+  // responses of the same discrete filters, per sensor: the noise a filter holds builds up over
+  // its memory, and subtracting the stationary amount from the start over-corrects.
   void compute_noise_covariances(double period) {
     noise_period_ = period;
     const double half = 0.5 * options_.filter_rate * period;
     const Trapezoid f{(1.0 - half) / (1.0 + half), half / (1.0 + half)};
     const long length = static_cast<long>(std::ceil(30.0 / (options_.filter_rate * period))) + 8;
-    noise_a_.setZero();
-    noise_b_.setZero();
+    noise_a_history_.assign(static_cast<std::size_t>(length), StateMatrix::Zero());
+    noise_b_history_.assign(static_cast<std::size_t>(length), StateMatrix::Zero());
     for (int k = 0; k < n; ++k) {
       if (!options_.measured[k] || !(options_.sensor_sd(k) > 0.0)) continue;
       const double variance = options_.sensor_sd(k) * options_.sensor_sd(k);
@@ -287,17 +287,25 @@ class ParameterIdentifier {
               hat(j) = options_.filter_rate * (raw(j - 1) - pre(j - 1)) / integrator_gain_[j - 1];
         }
         filtered = f.a * filtered + f.g * (hat_before + hat);
-        noise_a_ += variance * filtered * filtered.transpose();
-        noise_b_ += variance * filtered * hat.transpose();
+        noise_a_history_[static_cast<std::size_t>(t)] += variance * filtered * filtered.transpose();
+        noise_b_history_[static_cast<std::size_t>(t)] += variance * filtered * hat.transpose();
         raw_before = raw;
         hat_before = hat;
       }
+    }
+    for (std::size_t t = 1; t < noise_a_history_.size(); ++t) {
+      noise_a_history_[t] += noise_a_history_[t - 1];
+      noise_b_history_[t] += noise_b_history_[t - 1];
     }
   }
 
   // One sample of the bias-compensated normal equations, their solution and its sandwich σ.
   void compensate_and_solve(double period) {
-    if (period != noise_period_) compute_noise_covariances(period);
+    if (std::abs(period - noise_period_) > 1e-9 * period) compute_noise_covariances(period);
+    const std::size_t age = static_cast<std::size_t>(
+        std::min<long>(samples_since_start_, static_cast<long>(noise_a_history_.size())) - 1);
+    const StateMatrix& noise_a = noise_a_history_[age];
+    const StateMatrix& noise_b = noise_b_history_[age];
     const StateVector& at = previous_x_;  // the signal the regressors were evaluated at last
     StepTerms centre, shifted;
     terms(at, last_input_, centre);
@@ -322,9 +330,9 @@ class ParameterIdentifier {
         jacobian.col(l) = slopes[l].col(i);
         known_gradient(l) = known_slopes[l](i);
       }
-      const ParameterMatrix noise_in_regressor = jacobian * noise_a_ * jacobian.transpose();
+      const ParameterMatrix noise_in_regressor = jacobian * noise_a * jacobian.transpose();
       const ParameterVector noise_cross =
-          jacobian * (options_.filter_rate * (noise_b_.col(i) - noise_a_.col(i)) - noise_a_ * known_gradient);
+          jacobian * (options_.filter_rate * (noise_b.col(i) - noise_a.col(i)) - noise_a * known_gradient);
       const double weight = 1.0 / (options_.equation_sd(i) * options_.equation_sd(i));
       const double y = regression_.y(i);
       information_here.noalias() += weight * (psi * psi.transpose() - noise_in_regressor);
@@ -530,12 +538,11 @@ class ParameterIdentifier {
   bool initialized_ = false;
   // The bias-compensated estimator (Options::sensor_sd set).
   bool compensates_ = false;
-  bool warm_up_ = false;
+  long samples_since_start_ = 0;
+  std::vector<StateMatrix> noise_a_history_, noise_b_history_;  // the covariances after t + 1 samples (sized once)
   ParameterVector initial_ = ParameterVector::Zero();
   double last_input_ = 0.0;
   double noise_period_ = 0.0;
-  StateMatrix noise_a_ = StateMatrix::Zero();
-  StateMatrix noise_b_ = StateMatrix::Zero();
   ParameterMatrix information_ = ParameterMatrix::Zero();
   ParameterVector moment_ = ParameterVector::Zero();
   ParameterVector block_moment_ = ParameterVector::Zero();

@@ -233,14 +233,16 @@ std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double sprea
         }
   }
   const std::pair<const char*, std::array<bool, 5>> sensor_sets[] = {
-      {"all", kEveryEhssSensor}, {"x_L,P_L,x_v", {true, false, true, true, false}}, {"x_L,P_L", {true, false, true, false, false}}};
+      {"all", kEveryEhssSensor}, {"x_L P_L x_v", {true, false, true, true, false}}, {"x_L P_L", {true, false, true, false, false}}};
   for (EhssCase c : {EhssCase::step, EhssCase::sine})
     for (double rate : {1e3, 2e3, 5e3, 10e3})
       for (const auto& [label, sensors] : sensor_sets)
         for (const char* setting : {"adaptive", "robust", "pid"}) {
           if (std::string(setting) == "adaptive" && !sensors[3]) continue;  // the identifier needs x_v
           char suffix[64];
-          std::snprintf(suffix, sizeof suffix, "_sensors_%s_%gkHz", label, rate / 1e3);
+          std::string name = label;
+          std::replace(name.begin(), name.end(), ' ', '_');
+          std::snprintf(suffix, sizeof suffix, "_sensors_%s_%gkHz", name.c_str(), rate / 1e3);
           StudyRun run = std::string(setting) == "robust"
                              ? make_design_run(c, "sensors", "adaptive", EhssDesign::robust, suffix)
                              : drive_run(c, "sensors", setting, rate, suffix);
@@ -248,7 +250,7 @@ std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double sprea
           run.scenario.sampling.noise = true;
           run.scenario.sampling.seed = 1;
           run.scenario.sampling.sensors = sensors;
-          run.gains = label;  // the sensor set, for the table
+          run.gains = label;  // the sensor set, for the table (no commas: a CSV field)
           run.keep_trace = false;
           runs.push_back(run);
         }
