@@ -185,19 +185,9 @@ EhssIdentification identify_ehss(const EhssScenario& scenario, const EhssLog& lo
   result.samples = static_cast<long>(log.t_s.size());
   result.skipped_samples = identifier.skipped_samples();
   result.sample_period_s = period;
-  const char* names[9] = {"theta1", "theta2", "theta3", "theta4", "theta5", "theta6", "b2", "b3", "b5"};
   const Eigen::Matrix<double, 9, 1> estimate = identifier.estimate();
   const Eigen::Matrix<double, 9, 9> covariance = identifier.covariance();
-  for (int j = 0; j < 9; ++j) {
-    EhssEstimateSummary e;
-    e.name = names[j];
-    e.value = estimate(j);
-    e.sd = std::sqrt(std::max(0.0, covariance(j, j)));
-    e.truth = nan;
-    e.at_bound = identifier.options().prior_sd(j) > 0.0 &&
-                 (e.value <= identifier.options().lower(j) || e.value >= identifier.options().upper(j));
-    result.estimates.push_back(e);
-  }
+  result.estimates = detail::ehss_estimate_summaries(identifier, Eigen::Matrix<double, 9, 1>::Constant(nan));
   // The delta method: σ of each physical parameter from ϑ's covariance through the mapping.
   result.nominal = physical_from(estimate, s.controller_nominal, model.scaling());
   Eigen::Matrix<double, 11, 9> jacobian;

@@ -2,6 +2,10 @@
 // and by identification from a log (a private header of backstep::ehss_simulation).
 #pragma once
 
+#include <vector>
+
+#include <Eigen/Core>
+
 #include "backstep/ehss/model.hpp"
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
@@ -16,5 +20,10 @@ ParameterIdentifier<ehss::ControllerModel> make_ehss_identifier(const EhssScenar
 /// |x̄| (per unit) beyond which the real plant no longer follows the model: the spool's stroke
 /// less the modular design's saturation margin; +∞ elsewhere.
 ehss::ControllerModel::State ehss_model_limit(const EhssScenario& s, const ehss::ControllerModel& model);
+
+/// Each estimate of ϑ with its name, σ, the rig's true value (`truth`; NaN where unknown) and
+/// whether it ended on its box's bound.
+std::vector<EhssEstimateSummary> ehss_estimate_summaries(const ParameterIdentifier<ehss::ControllerModel>& identifier,
+                                                         const Eigen::Matrix<double, 9, 1>& truth);
 
 }  // namespace backstep::sim::detail

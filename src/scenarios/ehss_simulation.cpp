@@ -254,14 +254,20 @@ double command_limit_model(const EhssScenario& s, const ControllerModel& model) 
                                        : std::numeric_limits<double>::infinity();
 }
 
-// The limit of the spool command the plant receives (m; +∞ = none): PID's own, the scenario's,
-// and for the modular design the stroke (make_sampled_options).
-double applied_command_limit_m(const EhssScenario& s) {
+// The limit (m; +∞ = none) the loop puts on every command: the scenario's and, for the modular
+// design, the stroke. That is its anti-windup: past the stroke a command passes no more flow
+// and only drives the spool beyond its stop.
+double loop_command_limit_m(const EhssScenario& s) {
   double limit = s.spool_command_limit_m > 0.0 ? s.spool_command_limit_m : std::numeric_limits<double>::infinity();
-  if (s.controller_kind == EhssControllerKind::pid) return std::min(limit, s.pid.spool_limit_m);
   if (runs_modular(s) && s.sampling.sampled() && s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
     limit = std::min(limit, s.spool_stroke_limit_m);
   return limit;
+}
+
+// The limit of the spool command the plant receives (m; +∞ = none): the loop's, and PID's own.
+double applied_command_limit_m(const EhssScenario& s) {
+  const double limit = loop_command_limit_m(s);
+  return s.controller_kind == EhssControllerKind::pid ? std::min(limit, s.pid.spool_limit_m) : limit;
 }
 
 // Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
@@ -303,11 +309,7 @@ sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const Contro
   sim::SampledDataOptions options;
   options.sample_period_s = 1.0 / s.sampling.sample_rate_hz;
   options.delay_samples = s.sampling.delay_samples;
-  options.command_limit = command_limit_model(s, model);
-  // The modular design's anti-windup: past the stroke a command passes no more flow and only
-  // drives the spool beyond its stop, so the command is limited to the stroke.
-  if (runs_modular(s) && s.plant == EhssPlantKind::real && s.spool_stroke_limit_m > 0.0)
-    options.command_limit = std::min(options.command_limit, s.spool_stroke_limit_m / model.scaling().spool_m);
+  options.command_limit = loop_command_limit_m(s) / model.scaling().spool_m;
   return options;
 }
 
@@ -409,30 +411,18 @@ void write_identifier_columns(std::vector<double>& row, std::size_t k, const Dsp
   }
 }
 
-// ϑ's names, final values, σ and the rig's true values.
+// ϑ's final values with σ and the rig's true values.
 template <class Dsp>
 std::vector<EhssEstimateSummary> estimate_summaries(const Dsp& dsp, const EhssScenario& s, const ControllerModel& model) {
-  std::vector<EhssEstimateSummary> out;
   if constexpr (has_identifier<Dsp>::value) {
-    const auto& identifier = dsp.identifier();
     const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
     Eigen::Matrix<double, 9, 1> true_values;
     true_values << truth.theta, truth.b;
-    const char* names[9] = {"theta1", "theta2", "theta3", "theta4", "theta5", "theta6", "b2", "b3", "b5"};
-    for (int j = 0; j < 9; ++j) {
-      EhssEstimateSummary e;
-      e.name = names[j];
-      e.value = identifier.estimate()(j);
-      e.sd = identifier.standard_deviation()(j);
-      e.truth = true_values(j);
-      e.at_bound = identifier.options().prior_sd(j) > 0.0 &&
-                   (e.value <= identifier.options().lower(j) || e.value >= identifier.options().upper(j));
-      out.push_back(e);
-    }
+    return detail::ehss_estimate_summaries(dsp.identifier(), true_values);
   } else {
     (void)dsp, (void)s, (void)model;
+    return {};
   }
-  return out;
 }
 
 // The trace of a run: its header, each row checked and handed over, the metrics and peaks
@@ -803,6 +793,24 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
 }  // namespace
 
 namespace detail {
+
+std::vector<EhssEstimateSummary> ehss_estimate_summaries(const ParameterIdentifier<ControllerModel>& identifier,
+                                                         const Eigen::Matrix<double, 9, 1>& truth) {
+  static constexpr const char* names[9] = {"theta1", "theta2", "theta3", "theta4", "theta5",
+                                           "theta6", "b2",     "b3",     "b5"};
+  const auto& options = identifier.options();
+  std::vector<EhssEstimateSummary> out;
+  for (int j = 0; j < 9; ++j) {
+    EhssEstimateSummary e;
+    e.name = names[j];
+    e.value = identifier.estimate()(j);
+    e.sd = identifier.standard_deviation()(j);
+    e.truth = truth(j);
+    e.at_bound = options.prior_sd(j) > 0.0 && (e.value <= options.lower(j) || e.value >= options.upper(j));
+    out.push_back(e);
+  }
+  return out;
+}
 
 // The modular design's identifier: ϑ = [θ; b2, b3, b5] around the nominal values, the
 // sensors' σ through the filters' high pass as each step's equation error.
