@@ -82,8 +82,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
 endif()
 target_compile_definitions(backstep_bench PRIVATE
   BACKSTEP_HAVE_CASADI_PEER=${backstep_have_casadi_peer})
-# The chain's generated controllers, n = 2..8 (tests/ check n = 2..6 against the dual path,
-# test_generated_chain_long n = 7, 8).
+# The chain's generated controllers, n = 2..8 (tests/ check them against the dual path).
 foreach(order RANGE 2 8)
   backstep_generate_controller(TARGET backstep_bench PLANT ${PROJECT_SOURCE_DIR}/tests/test_plants.hpp
     CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
@@ -101,20 +100,4 @@ if(backstep_have_casadi_peer AND BACKSTEP_BUILD_TESTS)
   target_link_libraries(test_casadi_peer PRIVATE
     backstep::ehss_simulation backstep_casadi_peer backstep_warnings GTest::gtest_main)
   gtest_discover_tests(test_casadi_peer DISCOVERY_TIMEOUT 60 NO_PRETTY_VALUES)
-endif()
-
-# The generated chain controllers of n = 7, 8 against the dual path (n = 2..6: tests/).
-if(BACKSTEP_BUILD_TESTS)
-  find_package(GTest REQUIRED)
-  include(GoogleTest)
-  add_executable(test_generated_chain_long test_generated_chain_long.cpp)
-  target_include_directories(test_generated_chain_long PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-  target_link_libraries(test_generated_chain_long PRIVATE
-    backstep::backstep Threads::Threads backstep_warnings GTest::gtest_main)
-  foreach(order 7 8)
-    backstep_generate_controller(TARGET test_generated_chain_long
-      PLANT ${PROJECT_SOURCE_DIR}/tests/test_plants.hpp
-      CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
-  endforeach()
-  gtest_discover_tests(test_generated_chain_long DISCOVERY_TIMEOUT 60)
 endif()

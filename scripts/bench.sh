@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh --bench
-cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake -S . -B build-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -DBACKSTEP_BUILD_BENCHMARKS=ON
 cmake --build build-bench -j "$(nproc)" --target backstep_bench
 mkdir -p results
 # 5 repetitions (the simulations: 5 of 2 runs each), those of all benchmarks interleaved at

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Installs the dependencies and builds the given targets (all by default) in build/ (Release).
+# Installs the dependencies and builds the given targets (all by default) in build/ (Release):
+# the library, ehss_sim, the tests and the examples. The benchmarks have their own build
+# (scripts/bench.sh, build-bench/), so the test command does not compile them.
 #   scripts/build.sh [TARGET ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DBACKSTEP_BUILD_BENCHMARKS=OFF
 if [ $# -eq 0 ]; then
   cmake --build build -j "$(nproc)"
 else

@@ -46,8 +46,7 @@ if(TARGET ehss_sim)
   add_dependencies(test_ehss_sim_cli ehss_sim)
 endif()
 
-# Generated closed-form controllers of the test plants, against the dual path (the chain's
-# n = 7 and 8 are generated in the benchmark build).
+# Generated closed-form controllers of the test plants, against the dual path.
 backstep_add_test(test_codegen_expression)
 backstep_add_test(test_generated_controller)
 set(test_plants ${CMAKE_CURRENT_SOURCE_DIR}/test_plants.hpp)
@@ -66,6 +65,15 @@ backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plant
 backstep_generate_controller(TARGET test_generated_controller
   PLANT ${CMAKE_CURRENT_SOURCE_DIR}/guarded_plant.hpp CLASS backstep::test::GuardedPlant
   NAME GuardedPlantLaw)
+# The chain's n = 7 and 8 in an executable of their own: the dual reference at n = 8 needs a
+# large stack (a thread of its own) and the generated laws are the longest to compile.
+backstep_add_test(test_generated_chain_long)
+find_package(Threads REQUIRED)
+target_link_libraries(test_generated_chain_long PRIVATE Threads::Threads)
+foreach(order 7 8)
+  backstep_generate_controller(TARGET test_generated_chain_long PLANT ${test_plants}
+    CLASS "backstep::test::ParametricChain<${order}>" NAME Chain${order}Law)
+endforeach()
 
 # Plant descriptions the library must reject at compile time: the same source compiles with a
 # valid coefficient_sign and fails, with the static_assert's message, with {0, 2}.

@@ -1,5 +1,5 @@
-// The benchmark build's part of the acceptance: the generated chain controllers of n = 7 and 8
-// (bench/CMakeLists.txt) equal the dual path at 1000 random states, as tests/ checks n = 2..6.
+// The generated chain controllers of n = 7 and 8 equal the dual path at 1000 random states, as
+// test_generated_controller checks n = 2..6.
 // The dual path of these orders needs far more than the default stack: the comparison runs on
 // a thread with a 1 GiB stack.
 #include <algorithm>
