@@ -6,10 +6,12 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
+
 #include <gtest/gtest.h>
 
 #include "backstep/dual.hpp"
@@ -501,9 +503,12 @@ TEST(DualUnary, EdgesOfTheDomains) {
       {"tanh(800)", tanh(x(800.0)), 1.0, 0.0},
       {"erf(30)", erf(x(30.0)), 1.0, 0.0},
       {"erf(-30)", erf(x(-30.0)), -1.0, 0.0},
-      {"abs(0)", abs(x(0.0)), 0.0, 1.0},    // the branch a ≥ 0
-      {"abs(-0)", abs(x(-0.0)), 0.0, 1.0},  // the value is +0, as std::abs gives
-      {"fabs(-0)", fabs(x(-0.0)), 0.0, 1.0},
+      // d|a| = copysign(1, a), the sign bit deciding (Ceres' Jet, and the generated path).
+      {"abs(0)", abs(x(0.0)), 0.0, 1.0},
+      {"abs(-0)", abs(x(-0.0)), 0.0, -1.0},  // the value is +0, as std::abs gives
+      {"fabs(-0)", fabs(x(-0.0)), 0.0, -1.0},
+      {"abs(nan)", abs(x(kNaN)), kNaN, 1.0},
+      {"abs(-nan)", abs(x(-kNaN)), kNaN, -1.0},
   };
   for (const Edge& e : edges) {
     SCOPED_TRACE(e.name);
@@ -528,19 +533,46 @@ TEST(DualPiecewise, CopysignTakesTheSignOfTheSecondArgumentOnly) {
   const D2 t = copysign(a, D2(-0.0));
   EXPECT_EQ(t.v, -2.0);
   EXPECT_EQ(t.d[0], -1.0);
-  // a = ±0: the value is std::copysign's, the derivative that of |a| (abs's branch) times sgn b.
+  // a = ±0: the value is std::copysign's, the derivative that of |a| (its sign bit) times sgn b.
   for (double zero : {0.0, -0.0}) {
     for (double sign : {1.0, -1.0}) {
       const D2 z = copysign(D2::variable(zero, 0), D2(sign));
       EXPECT_EQ(std::signbit(z.v), std::signbit(std::copysign(zero, sign)));
-      EXPECT_EQ(z.d[0], sign);
+      EXPECT_EQ(z.d[0], std::copysign(1.0, zero) * sign);
     }
+  }
+  // b = ±0 moving: b enters only through its sign, so its derivative stays 0 where the value
+  // jumps (Ceres gives |a|·δ(b)·db there, ∞ or NaN; the generated path gives 0 as here).
+  for (double zero : {0.0, -0.0}) {
+    const D2 jump = copysign(D2::variable(2.0, 0), D2::variable(zero, 1));
+    EXPECT_EQ(jump.v, std::copysign(2.0, zero));
+    EXPECT_EQ(jump.d[0], std::copysign(1.0, zero));
+    EXPECT_EQ(jump.d[1], 0.0);
   }
   // Nested: second derivatives of copysign(x, -1) = -|x| are those of -x.
   const J2 n = copysign(J2::variable(J1::variable(1.5, 0), 0), J2(-3.0));
   EXPECT_EQ(n.v.v, -1.5);
   EXPECT_EQ(n.derivative(0).v, -1.0);
   EXPECT_EQ(n.derivative(0).d[0], 0.0);
+}
+
+// isfinite looks at every part, as Ceres' Jet does: a finite value with a NaN or infinite
+// derivative, in any layer, is not finite.
+TEST(DualClassification, IsFiniteOnlyWhenTheValueAndEveryDerivativeAre) {
+  D2 a = D2::variable(1.0, 0);
+  EXPECT_TRUE(isfinite(a));
+  a.d[1] = kNaN;
+  EXPECT_FALSE(isfinite(a));
+  a.d[1] = -kInf;
+  EXPECT_FALSE(isfinite(a));
+  EXPECT_FALSE(isfinite(D2(kInf)));
+  N2 nested = N2::variable(D3::variable(1.0, 0), 1);
+  EXPECT_TRUE(isfinite(nested));
+  nested.v.d[2] = kNaN;  // the inner layer's derivative
+  EXPECT_FALSE(isfinite(nested));
+  N2 outer = N2::variable(D3::variable(1.0, 0), 1);
+  outer.d[1].d[0] = kInf;  // a second derivative
+  EXPECT_FALSE(isfinite(outer));
 }
 
 TEST(DualPiecewise, FminAndFmaxPickAnArgumentWithItsDerivatives) {
@@ -669,11 +701,14 @@ TEST(DualEigen, MatricesOfDualsMixWithMatricesOfDoubles) {
     EXPECT_DOUBLE_EQ(scaled(1, i).d[0], 2.0 * m(1, i).d[0]);
     EXPECT_DOUBLE_EQ(scaled_right(1, i).v, 2.0 * m(1, i).v);
   }
-  // Dynamic sizes (Eigen's matrix-vector kernel) with the double operand cast.
+  // Dynamic sizes (Eigen's matrix-vector kernel), the double operand cast or not.
   const Eigen::Matrix<D2, Eigen::Dynamic, Eigen::Dynamic> dyn = m;
   const Eigen::Matrix<D2, Eigen::Dynamic, 1> dv = dyn * Eigen::VectorXd(v).cast<D2>();
   EXPECT_DOUBLE_EQ(dv(1).d[0], mv(1).d[0]);
   EXPECT_DOUBLE_EQ(dv(1).d[1], mv(1).d[1]);
+  const Eigen::Matrix<D2, Eigen::Dynamic, 1> mixed = dyn * Eigen::VectorXd(v);
+  EXPECT_DOUBLE_EQ(mixed(1).d[0], mv(1).d[0]);
+  EXPECT_DOUBLE_EQ(mixed(1).d[1], mv(1).d[1]);
 
   // Nested duals mix with double and with their own scalar.
   Eigen::Matrix<N2, 2, 2> n;
@@ -686,6 +721,60 @@ TEST(DualEigen, MatricesOfDualsMixWithMatricesOfDoubles) {
   EXPECT_DOUBLE_EQ(nw(0).v.v, 1.0 * 2.0 + 2.0 * 1.0);
   EXPECT_DOUBLE_EQ(nw(0).v.d[2], 1.0);
   EXPECT_DOUBLE_EQ(nw(0).derivative(0).v, 2.0);
+}
+
+// From n = 8 on (and for dynamic sizes) Eigen evaluates a matrix-vector product with its GEMV
+// kernel, which did not compile for Matrix<Dual> * Vector<double>; it now gives what the
+// coefficient-wise product gives, and refuses a scalar factor whose derivatives it would drop.
+template <int Size>
+void expect_gemv_equals_the_lazy_product() {
+  Eigen::Matrix<D2, Size, Size> a(Size, Size);
+  Eigen::Matrix<double, Size, 1> x(Size);
+  for (int i = 0; i < a.rows(); ++i) {
+    x(i) = 0.5 * i - 1.0;
+    for (int j = 0; j < a.cols(); ++j) a(i, j) = D2::variable(1.0 + i - 0.3 * j, (i + j) % 2) * (0.1 * j + 1.0);
+  }
+  const Eigen::Matrix<D2, Size, 1> product = a * x, lazy = a.lazyProduct(x);
+  const Eigen::Matrix<D2, 1, Size> left = x.transpose() * a, left_lazy = x.transpose().lazyProduct(a);
+  const Eigen::Matrix<D2, Size, 1> negated = (-a) * x, halved = (0.5 * a) * x;
+  // The kernels sum in another order: equal to rounding, relative to the sum of |terms|.
+  const double scale = 1e-14 * a.rows() * (1.0 + x.cwiseAbs().maxCoeff()) * 10.0;
+  for (int i = 0; i < a.rows(); ++i)
+    for (int k = 0; k < 2; ++k) {
+      EXPECT_NEAR(product(i).v, lazy(i).v, scale);
+      EXPECT_NEAR(product(i).d[k], lazy(i).d[k], scale);
+      EXPECT_NEAR(left(i).d[k], left_lazy(i).d[k], scale);
+      EXPECT_NEAR(negated(i).d[k], -lazy(i).d[k], scale);
+      EXPECT_NEAR(halved(i).d[k], 0.5 * lazy(i).d[k], scale);
+    }
+  const D2 s = D2::variable(2.0, 0);
+  using Vector = Eigen::Matrix<D2, Size, 1>;
+  EXPECT_THROW((void)Vector((s * a) * x), std::logic_error);
+  const D2 constant(2.0);
+  const Eigen::Matrix<D2, Size, 1> scaled = (constant * a) * x;
+  EXPECT_NEAR(scaled(1).d[1], 2.0 * lazy(1).d[1], 2.0 * scale);
+}
+
+TEST(DualEigen, MixedMatrixVectorProductsOfEveryFixedAndDynamicSizeAgreeWithTheLazyProduct) {
+  expect_gemv_equals_the_lazy_product<8>();
+  expect_gemv_equals_the_lazy_product<12>();
+  const int n = 9;
+  Eigen::Matrix<D2, Eigen::Dynamic, Eigen::Dynamic> a(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) a(i, j) = D2::variable(i - j, (i * j) % 2);
+  const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(n, -1.0, 2.0);
+  const Eigen::Matrix<D2, Eigen::Dynamic, 1> product = a * x, lazy = a.lazyProduct(x);
+  for (int i = 0; i < n; ++i) EXPECT_NEAR(product(i).d[1], lazy(i).d[1], 1e-12);
+  // Nested duals over double.
+  Eigen::Matrix<N2, 8, 8> nested;
+  for (int i = 0; i < 8; ++i)
+    for (int j = 0; j < 8; ++j) nested(i, j) = N2::variable(D3::variable(i + 0.5 * j, j % 3), i % 3);
+  const Eigen::Matrix<double, 8, 1> y = Eigen::Matrix<double, 8, 1>::LinSpaced(8, 1.0, 8.0);
+  const Eigen::Matrix<N2, 8, 1> nested_product = nested * y, nested_lazy = nested.lazyProduct(y);
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_NEAR(nested_product(i).v.v, nested_lazy(i).v.v, 1e-12 * std::abs(nested_lazy(i).v.v));
+    EXPECT_NEAR(nested_product(i).derivative(i % 3).v, nested_lazy(i).derivative(i % 3).v, 1e-12 * 64.0);
+  }
 }
 
 }  // namespace

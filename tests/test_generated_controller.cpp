@@ -4,6 +4,7 @@
 // estimates, times and (per test) random gains. And the controller class's refusals.
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <cstdio>
 #include <random>
 #include <string>
@@ -269,6 +270,42 @@ TEST(GeneratedController, ReportsLeavingTheTracedBranchInsteadOfAWrongValue) {
     FAIL() << "evaluated outside the traced branch";
   } catch (const std::domain_error& e) {
     EXPECT_NE(std::string(e.what()).find("guard 1"), std::string::npos) << e.what();
+  }
+}
+
+// The contract of evaluate() (test_evaluate_contract): an estimate of 1/b_k without its known
+// sign and a result that is not finite are reported, as the dual path reports them.
+TEST(GeneratedController, ReportsWhatTheDualPathReportsOutsideTheLawsDomain) {
+  using Plant = test::FourthOrderUnknown;
+  TuningFunctionController<Plant, SineReference>::Gains gains;
+  gains.c.setOnes();
+  gains.Gamma.setIdentity();
+  gains.gamma.setOnes();
+  const auto generated = make<backstep_generated::FourthOrderUnknownLaw>(Plant{}, gains);
+  const TuningFunctionController<Plant, SineReference> dual(Plant{}, kSine, gains);
+  const Eigen::Vector4d x(0.1, -0.2, 0.3, 0.05);
+  const TuningFunctionController<Plant, SineReference>::ThetaVector theta_hat =
+      TuningFunctionController<Plant, SineReference>::ThetaVector::Constant(0.5);
+  const Eigen::Vector3d rho_hat(1.0, -1.0, 0.0);  // 1/b4 = 0
+  for (const auto& evaluate : {std::function<void()>([&] { generated.evaluate(x, theta_hat, rho_hat, 0.0); }),
+                               std::function<void()>([&] { dual.evaluate(x, theta_hat, rho_hat, 0.0); })}) {
+    try {
+      evaluate();
+      ADD_FAILURE() << "evaluated with 1/b4 = 0";
+    } catch (const std::domain_error& e) {
+      EXPECT_NE(std::string(e.what()).find("the estimate of 1/b_4 is 0"), std::string::npos) << e.what();
+    }
+  }
+  TuningFunctionController<test::ParametricChain<3>, SineReference>::Gains huge;
+  huge.c << 1e300, 1.0, 1.0;
+  huge.Gamma.setIdentity();
+  const auto chain = make<backstep_generated::Chain3Law>(test::ParametricChain<3>{}, huge);
+  try {
+    chain.evaluate(Eigen::Vector3d(0.5, 0.0, 0.0), Eigen::Vector3d::Zero(), {}, 0.0);
+    ADD_FAILURE() << "returned a non-finite u";
+  } catch (const std::domain_error& e) {
+    EXPECT_NE(std::string(e.what()).find("GeneratedController::evaluate: at t = 0 u is not finite"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -29,6 +29,7 @@
 #include <functional>
 #include <memory>
 #include <ostream>
+#include <stdexcept>
 #include <type_traits>
 
 #include <Eigen/Core>
@@ -805,27 +806,27 @@ Dual<T, N> erf(const Dual<T, N>& a) {
   using std::exp;
   return detail::chain(a, erf(a.v), 1.12837916709551257390 * exp(-a.v * a.v));  // 2/√π
 }
-/// |a|. At a = 0 (either sign) the derivative of the branch a ≥ 0 is taken, +1: a one-sided
-/// derivative (Stan and autodiff take 0 there).
+/// |a|, its derivative copysign(1, a): the sign bit decides, so +1 at +0, -1 at -0, and at a
+/// NaN value ±1 by its sign bit (the value stays NaN). That is Ceres' Jet convention and the
+/// generated path's (codegen: d|a| = unit_sign(a)); Stan and autodiff take 0 at 0.
 template <class T, int N>
 Dual<T, N> abs(const Dual<T, N>& a) {
-  using std::abs;
-  if (a.v < T(0)) return -a;
-  Dual<T, N> r = a;
-  r.v = abs(a.v);  // +0 for -0
-  return r;
+  using std::signbit;
+  return signbit(value_of(a)) ? -a : a;  // -(-0) is +0: the value is std::abs's
 }
 template <class T, int N>
 Dual<T, N> fabs(const Dual<T, N>& a) {
   return abs(a);
 }
-/// |a| with the sign of b: a's derivatives, negated where the signs differ (a's sign as abs
-/// takes it, b's sign bit as std::copysign reads it); b enters only through its sign.
+/// |a| with the sign of b: a's derivatives, negated where the sign bits of a and b differ
+/// (as std::copysign reads them; the generated path's rule). b enters only through its sign, also
+/// at b = ±0, where the value jumps by 2|a|: there Ceres returns |a|·δ(b)·db (∞, or NaN where
+/// db = 0); this library keeps b's derivative 0, the one-sided derivative of either side.
 template <class T, int N>
 Dual<T, N> copysign(const Dual<T, N>& a, const Dual<T, N>& b) {
   using std::copysign;
   using std::signbit;
-  Dual<T, N> r = ((a.v < T(0)) != signbit(value_of(b))) ? -a : a;
+  Dual<T, N> r = (signbit(value_of(a)) != signbit(value_of(b))) ? -a : a;
   r.v = copysign(a.v, b.v);
   return r;
 }
@@ -966,6 +967,8 @@ BACKSTEP_DUAL_MIXED_BINARY(fmin)
 BACKSTEP_DUAL_MIXED_BINARY(fmax)
 #undef BACKSTEP_DUAL_MIXED_BINARY
 
+/// Whether the value and every derivative (every layer) are finite: Ceres' convention, so a finite
+/// value with a NaN or infinite derivative is not finite.
 template <class T, int N>
 bool isfinite(const Dual<T, N>& a) {
   using std::isfinite;
@@ -975,6 +978,32 @@ bool isfinite(const Dual<T, N>& a) {
                                          [&](int k) { finite = finite && isfinite(a.d[k]); });
   return finite;
 }
+
+namespace detail {
+// Whether x is zero in every layer (every held d_k too, recursively).
+template <class T>
+bool is_zero_everywhere(const T& x) {
+  if constexpr (is_dual<T>::value) {
+    if (!is_zero_everywhere(x.v)) return false;
+    bool zero = true;
+    for_each_direction<T>(x.held_directions(), [&](int k) { zero = zero && is_zero_everywhere(x.d[k]); });
+    return zero;
+  } else {
+    return x == T(0);
+  }
+}
+// Whether x carries no derivative in any layer.
+template <class T, int N>
+bool is_constant(const Dual<T, N>& x) {
+  if constexpr (is_dual<T>::value) {
+    if (!is_constant(x.v)) return false;
+  }
+  bool constant = true;
+  for_each_direction<Dual<T, N>>(x.held_directions(),
+                                 [&](int k) { constant = constant && is_zero_everywhere(x.d[k]); });
+  return constant;
+}
+}  // namespace detail
 
 /// The square of x (cheaper and clearer than pow(x, 2)).
 template <class S>
@@ -987,8 +1016,11 @@ constexpr S square(const S& x) {
 // ---- Eigen ----------------------------------------------------------------------------------
 // Duals as Eigen scalars, and mixed expressions with their scalar T and with double
 // (Matrix<Dual> * Vector2d, 2.0 * Matrix<Dual>) that evaluate through the mixed operators above.
-// Mixed products of dynamic size go through Eigen's BLAS-like kernels, which convert scalars
-// between the operand types: cast the double operand there (.cast<Dual>()).
+// A matrix-vector product Matrix<Dual> * Vector<double> of dynamic or large fixed size (n ≥ 8)
+// goes through Eigen's GEMV kernel, which hands it the product's scalar factor as the double
+// operand's type (get_factor below): that factor must then be a constant, and a product scaled by
+// a Dual with derivatives ((s * A) * x) throws std::logic_error rather than drop them. Mixed
+// matrix-matrix products of that size do not compile: cast the double operand (.cast<Dual>()).
 namespace Eigen {
 template <class T, int N>
 struct NumTraits<backstep::Dual<T, N>> : GenericNumTraits<backstep::Dual<T, N>> {
@@ -1032,4 +1064,17 @@ template <class T, int M, int N, class BinaryOp>
 struct ScalarBinaryOpTraits<double, backstep::Dual<backstep::Dual<T, M>, N>, BinaryOp> {
   using ReturnType = backstep::Dual<backstep::Dual<T, M>, N>;
 };
+namespace internal {
+// The scalar factor of a mixed GEMV (see above), converted to the double operand's type.
+template <class T, int N>
+struct get_factor<backstep::Dual<T, N>, double> {
+  static double run(const backstep::Dual<T, N>& factor) {
+    if (!backstep::detail::is_constant(factor))
+      throw std::logic_error(
+          "backstep::Dual: a mixed Dual-double matrix-vector product scaled by a Dual with derivatives; "
+          "cast the double operand (.cast<Dual>()) or apply the factor outside the product");
+    return backstep::value_of(factor);
+  }
+};
+}  // namespace internal
 }  // namespace Eigen

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -40,12 +41,23 @@ class LyapunovFunction {
     double magnitude = 0.0;
   };
 
-  /// Requires Γ positive definite and every γ_k > 0 (V is undefined otherwise).
+  /// Requires Γ positive definite, every γ_k > 0, finite true parameters and every true b_k of
+  /// its known sign (V is undefined otherwise).
   LyapunovFunction(const Controller& controller, const StrictFeedbackParameters<Plant>& truth)
       : controller_(controller),
         Theta_(truth.extended_theta()),
         rho_(truth.rho()),
         b_abs_(truth.b.cwiseAbs()) {
+    if (!truth.theta.allFinite() || !truth.b.allFinite())
+      throw std::invalid_argument("LyapunovFunction: the true parameters must be finite");
+    for (int i = 0; i < n; ++i) {
+      if (!Structure::is_unknown(i)) continue;
+      const int sign = Plant::coefficient_sign[i];
+      const double b = truth.b(Structure::kRhoIndex[i]);
+      if (!(sign > 0 ? b > 0.0 : b < 0.0))
+        throw std::invalid_argument("LyapunovFunction: the true b_" + std::to_string(i + 1) + " = " + detail::number_text(b) +
+                                    " must have its known sign " + (sign > 0 ? "+" : "-") + " (1/b_k enters V)");
+    }
     Eigen::LLT<typename Controller::ThetaMatrix> llt(controller.gains().Gamma);
     if (llt.info() != Eigen::Success)
       throw std::invalid_argument("LyapunovFunction: Gamma must be positive definite");

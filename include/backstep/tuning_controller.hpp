@@ -26,6 +26,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -39,6 +40,15 @@
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep {
+
+namespace detail {
+/// A number as a message shows it (the shortest of %g's forms, "-inf", "nan").
+inline std::string number_text(double value) {
+  std::ostringstream text;
+  text << value;
+  return text.str();
+}
+}  // namespace detail
 
 template <class Plant, class Reference>
 class TuningFunctionController {
@@ -120,9 +130,14 @@ class TuningFunctionController {
   const Reference& reference() const { return reference_; }
   const Gains& gains() const { return gains_; }
 
-  /// u, dΘ̂/dt, dϱ̂/dt and z at state x, estimates (Θ̂, ϱ̂) and time t.
+  /// u, dΘ̂/dt, dϱ̂/dt and z at state x, estimates (Θ̂, ϱ̂) and time t. The contract of every
+  /// controller's evaluate (check_estimates, check_result): throws std::domain_error, naming
+  /// what and t, when an estimate ϱ̂_k of 1/b_k lacks b_k's known sign (0 included: the law
+  /// divides by it) or when a result is not finite (a gain, an estimate or the plant's β_i(x)
+  /// beyond what the law can take), instead of returning it.
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                 double t, Output& out) const {
+    check_estimates(rho_hat, t, "TuningFunctionController");
     const Variables<double> v = pack(x, theta_hat, rho_hat, t);
     const ReferenceDerivatives yr = reference_derivatives<n>(reference_, t);
     Recursion<double, n> top;
@@ -132,6 +147,32 @@ class TuningFunctionController {
     multiply_gamma<n>(top.tau, out.theta_hat_dot);
     if (project_theta_) gains_.bounds.project_theta(theta_hat, out.theta_hat_dot);
     for (int k = 0; k < r; ++k) out.rho_hat_dot(k) = top.rho_dot[k];  // projected in the recursion
+    check_result(out, t, "TuningFunctionController");
+  }
+
+  /// Throws std::domain_error unless every ϱ̂_k has the known sign of its b_k (`who` names the
+  /// controller in the message).
+  static void check_estimates(const RhoVector& rho_hat, double t, const char* who) {
+    for (int i = 0; i < n; ++i) {
+      if (!Structure::is_unknown(i)) continue;
+      const int sign = Plant::coefficient_sign[i];
+      const double estimate = rho_hat(Structure::kRhoIndex[i]);
+      if (sign > 0 ? estimate > 0.0 : estimate < 0.0) continue;
+      throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) +
+                              " the estimate of 1/b_" + std::to_string(i + 1) + " is " + detail::number_text(estimate) +
+                              "; it must have b_" + std::to_string(i + 1) + "'s known sign " + (sign > 0 ? "+" : "-"));
+    }
+  }
+  /// Throws std::domain_error when u, dΘ̂/dt, dϱ̂/dt or z is not finite.
+  static void check_result(const Output& out, double t, const char* who) {
+    if (std::isfinite(out.u) && out.theta_hat_dot.allFinite() && out.rho_hat_dot.allFinite() && out.z.allFinite())
+      return;
+    const char* what = !std::isfinite(out.u) ? "u" : !out.z.allFinite() ? "z" : !out.theta_hat_dot.allFinite()
+                                                                                 ? "dTheta_hat/dt"
+                                                                                 : "drho_hat/dt";
+    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) + " " + what +
+                            " is not finite (u = " + detail::number_text(out.u) +
+                            "): a gain, an estimate or the plant's beta_i(x), phi_i(x) is beyond what the law can take");
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {

@@ -107,14 +107,18 @@ class GeneratedController {
   const Gains& gains() const { return gains_; }
 
   /// u, dΘ̂/dt, dϱ̂/dt and z at state x, estimates (Θ̂, ϱ̂) and time t. Throws std::domain_error
-  /// where the state leaves the branch of a comparison the plant made when traced.
+  /// where the state leaves the branch of a comparison the plant made when traced, and as
+  /// TuningFunctionController::evaluate does (an estimate of 1/b_k without its sign, a result
+  /// that is not finite).
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                 double t, Output& out) const {
+    Generic::check_estimates(rho_hat, t, "GeneratedController");
     const std::array<double, n + 1> yr = reference_derivatives<n>(reference_, t);
     const int failed = Law::evaluate(x.data(), theta_hat.data(), rho_hat.data(), yr.data(), c_.data(),
                                      gamma_matrix_.data(), gamma_.data(), &out.u, out.theta_hat_dot.data(),
                                      out.rho_hat_dot.data(), out.z.data());
     if (failed != 0) throw_guard(failed, t);
+    Generic::check_result(out, t, "GeneratedController");
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {

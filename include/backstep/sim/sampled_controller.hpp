@@ -13,6 +13,8 @@
 
 #include <Eigen/Core>
 
+#include "backstep/strict_feedback.hpp"
+
 namespace backstep::sim {
 
 namespace detail {
@@ -79,6 +81,7 @@ class SampledTuningController {
       theta_hat_ += period_ * last_.theta_hat_dot;
       rho_hat_ += period_ * last_.rho_hat_dot;
       clamp_to_bounds();
+      check_estimate_signs(t);
     }
     controller_.evaluate(measured, theta_hat_, rho_hat_, t, last_);
     sampled_ = true;
@@ -106,6 +109,23 @@ class SampledTuningController {
   double sample_period_s() const { return period_; }
 
  private:
+  // An Euler step that carries an estimate of 1/b_k across 0 (or onto it) leaves the law's
+  // domain: the adaptation has diverged at this sample period. Said so before the law is
+  // evaluated there.
+  void check_estimate_signs(double t) const {
+    using Structure = StrictFeedbackStructure<typename Controller::PlantDescription>;
+    for (int i = 0; i < Structure::n; ++i) {
+      if (!Structure::is_unknown(i)) continue;
+      const int sign = Controller::PlantDescription::coefficient_sign[i];
+      const double estimate = rho_hat_(Structure::kRhoIndex[i]);
+      if (sign > 0 ? estimate > 0.0 : estimate < 0.0) continue;
+      std::ostringstream message;
+      message << "diverged: the estimate of 1/b_" << i + 1 << " crossed 0 (" << estimate << ") at t = " << t
+              << " s: the adaptation is unstable at this sample period (sample faster, or bound the estimates)";
+      throw std::runtime_error(message.str());
+    }
+  }
+
   void clamp_to_bounds() {
     if constexpr (detail::has_estimate_bounds<Controller>::value)
       controller_.gains().bounds.clamp(theta_hat_, rho_hat_);
