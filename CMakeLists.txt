@@ -13,6 +13,7 @@ option(BACKSTEP_BUILD_TESTS "Build the GoogleTest suite" ${BACKSTEP_IS_TOP_LEVEL
 option(BACKSTEP_BUILD_APPS "Build the ehss_sim command-line simulator" ${BACKSTEP_IS_TOP_LEVEL})
 option(BACKSTEP_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" ${BACKSTEP_IS_TOP_LEVEL})
 option(BACKSTEP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(BACKSTEP_BUILD_TOOLS "Build the developer tools (the generator of the committed EHSS law)" OFF)
 # The Python extension backstep._core (python/); scikit-build-core (pyproject.toml) turns it on.
 if(DEFINED SKBUILD)
   set(backstep_python_default ON)
@@ -65,14 +66,17 @@ else()
 endif()
 
 # ---- installation and package config ----
+# Two export sets: the core (Eigen only) and the component `sim` (SUNDIALS), which a consumer
+# asks for with find_package(backstep COMPONENTS sim).
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(backstep_installed_targets backstep)
-if(TARGET backstep_sim)
-  list(APPEND backstep_installed_targets backstep_sim)
-endif()
-install(TARGETS ${backstep_installed_targets} EXPORT backstepTargets)
+install(TARGETS backstep EXPORT backstepTargets)
 install(EXPORT backstepTargets NAMESPACE backstep::
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+if(TARGET backstep_sim)
+  install(TARGETS backstep_sim EXPORT backstepSimTargets)
+  install(EXPORT backstepSimTargets NAMESPACE backstep::
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+endif()
 set(BACKSTEP_WITH_SIM ${SUNDIALS_FOUND})
 configure_package_config_file(cmake/backstepConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
@@ -128,8 +132,8 @@ if(BACKSTEP_BUILD_TESTS)
   add_subdirectory(tests)
   add_subdirectory(examples)
 endif()
-if(BACKSTEP_IS_TOP_LEVEL)
-  add_subdirectory(tools/backstep_codegen)
+if(BACKSTEP_IS_TOP_LEVEL AND (BACKSTEP_BUILD_TOOLS OR BACKSTEP_BUILD_TESTS))
+  add_subdirectory(tools/backstep_codegen)  # the tests check the committed law with it
 endif()
 if(BACKSTEP_BUILD_BENCHMARKS)
   add_subdirectory(bench)

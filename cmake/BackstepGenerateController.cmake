@@ -13,7 +13,9 @@
 #     [INCLUDE_DIRECTORIES dir...]) # more include directories the plant header needs
 #
 # A generator program (the plant header plus backstep/codegen/generator.hpp) is built for the
-# host and run; its output, <binary dir>/backstep_generated/<TARGET>/<NAME>.hpp, is regenerated
+# build machine and run there. When cross-compiling (without CMAKE_CROSSCOMPILING_EMULATOR) it is
+# built in a project of its own with the host compiler BACKSTEP_HOST_CXX_COMPILER (default:
+# c++), not the target's toolchain, whose programs the build machine cannot run. Its output, <binary dir>/backstep_generated/<TARGET>/<NAME>.hpp, is regenerated
 # when the plant header changes, and the target gets that directory as a private include
 # directory: #include "<NAME>.hpp". Defines the cache-free variable <NAME>_GENERATOR (the
 # generator target's name).
@@ -67,14 +69,20 @@ function(backstep_generate_controller)
   configure_file("${main_source}.in" "${main_source}" COPYONLY)  # touched only when it changes
 
   set(generator "${ARG_TARGET}_${ARG_NAME}_generator")
-  add_executable(${generator} "${main_source}")
-  target_link_libraries(${generator} PRIVATE backstep::backstep)
-  target_compile_features(${generator} PRIVATE cxx_std_17)
-  if(ARG_INCLUDE_DIRECTORIES)
-    target_include_directories(${generator} PRIVATE ${ARG_INCLUDE_DIRECTORIES})
-  endif()
-  if(NOT MSVC)
-    target_compile_options(${generator} PRIVATE -O2)  # derivation speed, whatever the build type
+  if(CMAKE_CROSSCOMPILING AND NOT CMAKE_CROSSCOMPILING_EMULATOR)
+    backstep_add_host_generator(${generator} "${main_source}" "${work_dir}/${ARG_NAME}_host" generator_program
+                                ${ARG_INCLUDE_DIRECTORIES})
+  else()
+    add_executable(${generator} "${main_source}")
+    target_link_libraries(${generator} PRIVATE backstep::backstep)
+    target_compile_features(${generator} PRIVATE cxx_std_17)
+    if(ARG_INCLUDE_DIRECTORIES)
+      target_include_directories(${generator} PRIVATE ${ARG_INCLUDE_DIRECTORIES})
+    endif()
+    if(NOT MSVC)
+      target_compile_options(${generator} PRIVATE -O2)  # derivation speed, whatever the build type
+    endif()
+    set(generator_program ${generator})
   endif()
 
   set(arguments --output "${header}" --namespace "${ARG_NAMESPACE}" --name "${ARG_NAME}" --gamma ${ARG_GAMMA})
@@ -84,11 +92,45 @@ function(backstep_generate_controller)
   endif()
   add_custom_command(
     OUTPUT "${header}"
-    COMMAND ${generator} ${arguments}
+    COMMAND ${generator_program} ${arguments}
     DEPENDS ${generator} "${plant_header}"
     COMMENT "Generating the closed-form controller ${ARG_NAME} of ${ARG_CLASS}"
     VERBATIM)
   target_sources(${ARG_TARGET} PRIVATE "${header}")
   target_include_directories(${ARG_TARGET} PRIVATE "${work_dir}")
   set(${ARG_NAME}_GENERATOR ${generator} PARENT_SCOPE)
+endfunction()
+
+# The generator of a cross build: `source` compiled by the host compiler in a project of its own
+# (an ExternalProject named `name`), with backstep's and Eigen's headers and `ARGN` as include
+# directories; `program_variable` receives the path of the program it builds.
+function(backstep_add_host_generator name source host_dir program_variable)
+  include(ExternalProject)
+  if(NOT BACKSTEP_HOST_CXX_COMPILER)
+    set(BACKSTEP_HOST_CXX_COMPILER c++)
+  endif()
+  file(WRITE "${host_dir}/CMakeLists.txt.in"
+    "cmake_minimum_required(VERSION 3.16)\n"
+    "project(backstep_host_generator LANGUAGES CXX)\n"
+    "add_executable(generator \"${source}\")\n"
+    "target_include_directories(generator PRIVATE \${BACKSTEP_GENERATOR_INCLUDES})\n"
+    "target_compile_features(generator PRIVATE cxx_std_17)\n"
+    "target_compile_options(generator PRIVATE -O2)\n")
+  configure_file("${host_dir}/CMakeLists.txt.in" "${host_dir}/CMakeLists.txt" COPYONLY)
+  # One argument, its list separated by "|" (LIST_SEPARATOR turns it back into ";").
+  set(includes
+      "$<JOIN:$<TARGET_PROPERTY:backstep::backstep,INTERFACE_INCLUDE_DIRECTORIES>,|>"
+      "$<JOIN:$<TARGET_PROPERTY:Eigen3::Eigen,INTERFACE_INCLUDE_DIRECTORIES>,|>" ${ARGN})
+  string(JOIN "|" includes ${includes})
+  set(program "${host_dir}/build/generator${CMAKE_HOST_EXECUTABLE_SUFFIX}")
+  ExternalProject_Add(${name}
+    SOURCE_DIR "${host_dir}"
+    BINARY_DIR "${host_dir}/build"
+    LIST_SEPARATOR "|"
+    CMAKE_ARGS "-DCMAKE_CXX_COMPILER=${BACKSTEP_HOST_CXX_COMPILER}" -DCMAKE_BUILD_TYPE=Release
+               "-DBACKSTEP_GENERATOR_INCLUDES=${includes}"
+    BUILD_ALWAYS TRUE  # a no-op unless the generator's source changed
+    INSTALL_COMMAND ""
+    BUILD_BYPRODUCTS "${program}")
+  set(${program_variable} "${program}" PARENT_SCOPE)
 endfunction()

@@ -94,7 +94,8 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
            COMMAND ${backstep_syntax_check} -DBACKSTEP_TEST_SIGN=1 ${source})
 endif()
 
-# A separate project consumes the installed package (find_package(backstep CONFIG)).
+# Separate projects consume the installed package (find_package(backstep CONFIG)): the core
+# without SUNDIALS, the sim component, and a cross build (consumer/run_consumer_test.cmake).
 add_test(NAME InstalledPackage.ConsumerProjectBuildsAndRuns
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
                  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
