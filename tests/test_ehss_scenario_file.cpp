@@ -232,8 +232,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "rig.toml:2:5: controller.c: expected an array of 5 numbers, got an array of 3"},
         BadFile{"gain_zero", "[controller]\nc = [100, 100, 0, 50, 50]\n",
                 "rig.toml:2:5: controller.c: gain c3 must be positive and finite"},
-        BadFile{"gamma_negative", "[controller]\ngamma = -1\n", "rig.toml:2:9: controller.gamma: gamma must be >= 0"},
-        BadFile{"gamma_underflows", "[controller]\ngamma = 1e-303\n", "rig.toml:2:9: controller.gamma: gamma must be 0 or from"},
+        BadFile{"gamma_negative", "[controller]\ngamma = -1\n", "rig.toml:2:9: controller.gamma: must be 0 or from 1e-100 to 1e+100, got -1"},
+        BadFile{"gamma_underflows", "[controller]\ngamma = 1e-303\n", "rig.toml:2:9: controller.gamma: must be 0 or from 1e-100 to 1e+100, got 1e-303"},
         // C_tm* = 0 leaves its Γ entry 0: adaptation would need a positive definite Γ.
         BadFile{"adapting_a_zero_nominal_parameter", "[controller_nominal]\nleakage_m3_per_s_pa = 0\n",
                 "rig.toml: controller.gamma: gamma must be 0 when a nominal parameter"},

@@ -892,3 +892,256 @@ TEST_F(EhssSimCli, PrintScenarioToAFullDeviceExitsThree) {
 }
 
 }  // namespace
+
+// ---- Hardening III (issue 24) ------------------------------------------------------------------
+
+// The files of `folder` but the test's own (its inputs and the captured output streams).
+std::vector<std::string> outputs_in(const fs::path& folder, const std::vector<std::string>& inputs) {
+  std::vector<std::string> found;
+  for (const auto& entry : fs::directory_iterator(folder)) {
+    const std::string name = entry.path().filename().string();
+    if (name == ".stdout" || name == ".stderr" || std::find(inputs.begin(), inputs.end(), name) != inputs.end())
+      continue;
+    found.push_back(name);
+  }
+  return found;
+}
+
+struct DeepFile {
+  const char* name;
+  std::string text;
+};
+
+void PrintTo(const DeepFile& p, std::ostream* os) { *os << p.name; }
+
+std::string repeated(const std::string& piece, int count) {
+  std::string text;
+  for (int i = 0; i < count; ++i) text += piece;
+  return text;
+}
+
+class EhssSimCliDeepScenario : public EhssSimCli, public ::testing::WithParamInterface<DeepFile> {};
+
+// 50,000 levels overflowed the TOML parser's stack (SIGSEGV); the file is refused before parsing.
+TEST_P(EhssSimCliDeepScenario, IsRefusedWithExitTwoNamingThePlace) {
+  write_text(folder_ / "deep.toml", GetParam().text);
+  const Result r = run("--scenario deep.toml --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(r.err.rfind("ehss_sim: error: --scenario: deep.toml:", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("nested more than 32 levels deep"), std::string::npos) << r.err;
+  EXPECT_EQ(lines_of(r.err).size(), 1u);
+  EXPECT_TRUE(outputs_in(folder_, {"deep.toml"}).empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Nesting, EhssSimCliDeepScenario,
+    ::testing::Values(DeepFile{"dotted_key", "a" + repeated(".a", 50'000) + " = 1\n"},
+                      DeepFile{"table_header", "[a" + repeated(".a", 50'000) + "]\n"},
+                      DeepFile{"arrays", "x = " + repeated("[", 50'000) + repeated("]", 50'000) + "\n"},
+                      DeepFile{"inline_tables", "x = " + repeated("{a = ", 50'000) + "1" + repeated("}", 50'000) + "\n"},
+                      DeepFile{"just_too_deep", "[plant]\nx" + repeated(".x", 33) + " = 1\n"}),
+    [](const ::testing::TestParamInfo<DeepFile>& info) { return std::string(info.param.name); });
+
+TEST_F(EhssSimCli, NestingWithinTheBoundStillReachesTheParser) {
+  // 32 dots, strings holding brackets and dots, a comment: the scan lets them through, and the
+  // reader names the unknown key (not the depth).
+  write_text(folder_ / "ok.toml", "# [[[ a.b.c\n[plant]\nx" + repeated(".x", 31) +
+                                      " = \"[[[{{{.\\\"...\"\n");
+  const Result r = run("--scenario ok.toml --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err.find("nested"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown"), std::string::npos) << r.err;
+}
+
+// `ulimit -f 1`: the write fails with EFBIG (exit 3), not death by SIGXFSZ.
+TEST_F(EhssSimCli, PrintScenarioUnderAFileSizeLimitExitsThree) {
+  const Spawned s = spawn({"--print-scenario"}, folder_, 1024);
+  EXPECT_EQ(wait_for(s), 3);
+  const std::string err = read_file(s.err_file);
+  EXPECT_NE(err.find("--print-scenario: writing to stdout failed"), std::string::npos) << err;
+}
+
+struct ModesRun {
+  const char* name;
+  std::vector<std::string> arguments;
+  int signal_number;
+};
+
+void PrintTo(const ModesRun& p, std::ostream* os) { *os << p.name; }
+
+class EhssSimCliModesSignal : public EhssSimCli, public ::testing::WithParamInterface<ModesRun> {};
+
+TEST_P(EhssSimCliModesSignal, LeavesNoTemporaryOfTheModesFile) {
+  std::vector<std::string> arguments = GetParam().arguments;
+  arguments.insert(arguments.end(), {"--out", "trace.csv", "--modes", "modes.csv"});
+  const Spawned s = spawn(arguments, folder_);
+  ASSERT_FALSE(wait_for_temporary(folder_, 20'000).empty()) << read_file(s.err_file);
+  ASSERT_EQ(::kill(s.pid, GetParam().signal_number), 0);
+  EXPECT_EQ(wait_for(s), 128 + GetParam().signal_number);
+  EXPECT_TRUE(temporaries_in(folder_).empty());
+  EXPECT_FALSE(fs::exists(folder_ / "modes.csv"));
+  EXPECT_TRUE(fs::exists(folder_ / "trace.partial.csv"));
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Signals, EhssSimCliModesSignal,
+    ::testing::Values(ModesRun{"continuous_SIGINT", {"--case", "sine", "--duration", "1000"}, SIGINT},
+                      ModesRun{"continuous_SIGTERM", {"--case", "sine", "--duration", "1000"}, SIGTERM},
+                      ModesRun{"continuous_SIGHUP", {"--case", "sine", "--duration", "1000"}, SIGHUP},
+                      ModesRun{"sampled_SIGTERM",
+                               {"--case", "sine", "--duration", "1000", "--design", "modular", "--sample-rate", "5000",
+                                "--output-step", "1e-3"},
+                               SIGTERM}),
+    [](const ::testing::TestParamInfo<ModesRun>& info) { return std::string(info.param.name); });
+
+TEST_F(EhssSimCli, ASampledRunBeyondTheSampleLimitIsRefusedBeforeItStarts) {
+  const Result r = run("--sample-rate 1e12 --duration 0.02 --out t.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err.rfind("ehss_sim: error: --max-samples: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("2e+10 samples"), std::string::npos) << r.err;
+  EXPECT_TRUE(outputs_in(folder_, {}).empty());
+  // The limit is the caller's to raise; at the limit the run is accepted.
+  EXPECT_EQ(run("--sample-rate 1000 --duration 0.02 --max-samples 20 --out t.csv", folder_).exit_code, 2);
+  EXPECT_EQ(run("--sample-rate 1000 --duration 0.02 --max-samples 21 --out t.csv", folder_).exit_code, 0);
+}
+
+// One output step of 500 s holds 5e7 samples (minutes of work): a stop request must not wait for
+// the next row.
+TEST_F(EhssSimCli, ASignalStopsASampledRunWithinASampleNotAtTheNextRow) {
+  const Spawned s = spawn({"--case", "sine", "--gamma", "0", "--sample-rate", "100000", "--duration", "900",
+                           "--output-step", "500", "--out", "trace.csv"},
+                          folder_);
+  ASSERT_FALSE(wait_for_temporary(folder_, 0).empty()) << read_file(s.err_file);  // the run has begun
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));                    // inside its first step
+  ASSERT_EQ(::kill(s.pid, SIGTERM), 0);
+  // A guard, not a timing assertion: before the fix the run went on for minutes.
+  int status = 0;
+  bool ended = false;
+  for (int i = 0; i < 600 && !ended; ++i) {
+    ended = ::waitpid(s.pid, &status, WNOHANG) == s.pid;
+    if (!ended) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (!ended) ::kill(s.pid, SIGKILL);
+  if (s.reader && s.reader->joinable()) {
+    if (!ended) ::waitpid(s.pid, &status, 0);
+    s.reader->join();
+  }
+  ASSERT_TRUE(ended) << "the run did not stop within 60 s of SIGTERM";
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGTERM);
+  EXPECT_TRUE(temporaries_in(folder_).empty());
+  expect_partial_trace(read_file(folder_ / "trace.partial.csv"), kTraceColumns + 1 + 3, "interrupted by SIGTERM");
+}
+
+struct Clash {
+  const char* name;
+  const char* arguments;
+  const char* message;  // the start of stderr
+};
+
+void PrintTo(const Clash& p, std::ostream* os) { *os << p.name; }
+
+class EhssSimCliOutputClash : public EhssSimCli, public ::testing::WithParamInterface<Clash> {};
+
+TEST_P(EhssSimCliOutputClash, IsRefusedAndNoFileIsTouched) {
+  write_text(folder_ / "x.csv", "earlier trace\n");
+  write_text(folder_ / "s.toml", "[simulation]\nduration_s = 0.01\n");
+  fs::create_symlink("x.csv", folder_ / "link.csv");
+  fs::create_hard_link(folder_ / "x.csv", folder_ / "hard.csv");
+  const Result r = run(GetParam().arguments, folder_);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(r.err.rfind(std::string("ehss_sim: error: ") + GetParam().message, 0), 0u) << r.err;
+  EXPECT_EQ(read_file(folder_ / "x.csv"), "earlier trace\n");
+  EXPECT_EQ(read_file(folder_ / "s.toml"), "[simulation]\nduration_s = 0.01\n");
+  EXPECT_TRUE(outputs_in(folder_, {"x.csv", "s.toml", "link.csv", "hard.csv"}).empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Outputs, EhssSimCliOutputClash,
+    ::testing::Values(Clash{"same_name", "--duration 0.01 --modes x.csv --out x.csv", "--modes: 'x.csv' is the file --out"},
+                      Clash{"symlink", "--duration 0.01 --modes link.csv --out x.csv", "--modes: 'link.csv' is the file"},
+                      Clash{"hard_link", "--duration 0.01 --modes hard.csv --out x.csv", "--modes: 'hard.csv' is the file"},
+                      Clash{"default_output", "--duration 0.01 --modes ehss_step.csv", "--modes: 'ehss_step.csv' is the file"},
+                      Clash{"partial_of_out", "--duration 0.01 --modes x.partial.csv --out x.csv",
+                            "--modes: 'x.partial.csv' is where --out keeps"},
+                      Clash{"out_is_scenario", "--scenario s.toml --out s.toml", "--out: 's.toml' is the --scenario file"},
+                      Clash{"modes_is_scenario", "--scenario s.toml --out y.csv --modes ./s.toml",
+                            "--modes: './s.toml' is the --scenario file"}),
+    [](const ::testing::TestParamInfo<Clash>& info) { return std::string(info.param.name); });
+
+// A file's value obeys the rule its flag obeys.
+TEST_F(EhssSimCli, ScenarioFileValuesAreHeldToTheFlagsLimits) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"[sampling]\nsample_rate_hz = 5000\ndelay_samples = 100000000\n",
+       "sampling.delay_samples: must be an integer from 0 to 1000000"},
+      {"[sampling]\nsample_rate_hz = 5000\ndelay_samples = 2147483647\n", "sampling.delay_samples: must be an integer"},
+      {"[controller]\ngamma = 1e101\n", "controller.gamma: must be 0 or from 1e-100 to 1e+100"},
+      {"[controller]\ngamma = 1e-300\n", "controller.gamma: must be 0 or from 1e-100 to 1e+100"},
+      {"[controller]\ngamma = 1e-310\n", "controller.gamma: is out of range"},
+      {"[plant]\nmass_kg = 4e-320\n", "plant.mass_kg: is out of range"}};
+  for (const auto& [text, message] : cases) {
+    write_text(folder_ / "s.toml", text);
+    const Result r = run("--scenario s.toml --out t.csv", folder_);
+    EXPECT_EQ(r.exit_code, 2) << text;
+    EXPECT_NE(r.err.find(message), std::string::npos) << text << r.err;
+    EXPECT_FALSE(fs::exists(folder_ / "t.csv"));
+  }
+  for (const char* flag : {"--gamma 1e101", "--gamma 1e-300", "--gamma 1e-310", "--delay-samples 1000001"}) {
+    const Result r = run(std::string("--sample-rate 5000 --out t.csv ") + flag, folder_);
+    EXPECT_EQ(r.exit_code, 2) << flag;
+    EXPECT_EQ(r.err.rfind("ehss_sim: error: " + std::string(flag).substr(0, std::string(flag).find(' ')) + ": ", 0),
+              0u)
+        << r.err;
+  }
+}
+
+TEST_F(EhssSimCli, NumbersAreReadOneWayOnEveryFlagAndInTheFile) {
+  // Decimal only: no spaces, no sign on an unsigned count, no hex, no base prefixes.
+  for (const char* bad : {"--seed ' -1'", "--seed -1", "--seed ' 1'", "--seed 9223372036854775808",
+                          "--rtol ' 1e-8'", "--rtol 0x1p-20", "--rtol inf", "--duration 1e", "--max-steps 0x10",
+                          "--max-steps 1.0", "--gains '100, 100,50,50,50'"}) {
+    const Result r = run(std::string("--out t.csv ") + bad, folder_);
+    EXPECT_EQ(r.exit_code, 2) << bad << r.err;
+  }
+  // A leading zero is still decimal.
+  const Result printed = run("--max-steps 010 --print-scenario", folder_);
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
+  EXPECT_NE(printed.out.find("max_steps_per_output = 10 "), std::string::npos);
+  // The largest seed a flag takes is written to a file and read back as it was.
+  const Result largest = run("--seed 9223372036854775807 --print-scenario", folder_);
+  ASSERT_EQ(largest.exit_code, 0) << largest.err;
+  EXPECT_NE(largest.out.find("seed = 9223372036854775807"), std::string::npos);
+  write_text(folder_ / "s.toml", largest.out);
+  const Result again = run("--scenario s.toml --print-scenario", folder_);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(again.out, largest.out);
+}
+
+// Whatever stderr shows of the user's input: no byte a terminal acts on, and a bounded line.
+void expect_terminal_safe(const std::string& err) {
+  for (std::size_t i = 0; i < err.size(); ++i) {
+    const auto byte = static_cast<unsigned char>(err[i]);
+    ASSERT_FALSE((byte < 0x20 && byte != '\n') || byte == 0x7f) << "raw control byte " << int(byte) << " at " << i;
+  }
+  EXPECT_EQ(err.find("\xe2\x80\xae"), std::string::npos);  // U+202E, right-to-left override
+  EXPECT_EQ(err.find("\xc2\x9b"), std::string::npos);      // U+009B, a C1 control sequence introducer
+}
+
+TEST_F(EhssSimCli, MessagesShowTheUsersInputEscapedAndCut) {
+  const Result r = run("--case \"$(printf 'st\\033[31mep\\007\\342\\200\\256\\302\\233')\" --out a.csv", folder_);
+  EXPECT_EQ(r.exit_code, 2);
+  expect_terminal_safe(r.err);
+  EXPECT_NE(r.err.find("st\\x1b[31mep\\x07\\u{202e}\\u{009b}"), std::string::npos) << r.err;
+  // A 500 KB key in a scenario file comes back as one line of at most a few KB.
+  write_text(folder_ / "s.toml", "[plant]\n\"" + std::string(500'000, 'k') + "\\u001b\" = 1\n");
+  const Result key = run("--scenario s.toml --out a.csv", folder_);
+  EXPECT_EQ(key.exit_code, 2);
+  expect_terminal_safe(key.err);
+  EXPECT_EQ(lines_of(key.err).size(), 1u);
+  EXPECT_LT(key.err.size(), 4096u);
+  EXPECT_NE(key.err.find("bytes not shown"), std::string::npos);
+  EXPECT_NE(key.err.find("s.toml:2:1: plant.kkk"), std::string::npos) << key.err.substr(0, 200);
+  // Invalid UTF-8 in a file name is shown byte by byte.
+  const Result name = run("--scenario \"$(printf 'a\\377b.toml')\" --out a.csv", folder_);
+  EXPECT_EQ(name.exit_code, 2);
+  EXPECT_NE(name.err.find("a\\xffb.toml"), std::string::npos) << name.err;
+}

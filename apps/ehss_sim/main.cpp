@@ -6,7 +6,9 @@
 // <stem>.partial.csv), or an internal error; 128 + n killed by signal n (SIGINT, SIGTERM,
 // SIGHUP stop the run at its next row, keep the partial file, then re-raise the signal).
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
+#include <charconv>
 #include <cfloat>
 #include <climits>
 #include <cmath>
@@ -16,6 +18,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <new>
 #include <optional>
@@ -37,6 +40,7 @@
 #include "backstep/scenarios/ehss_study.hpp"
 #include "backstep/scenarios/example_266.hpp"
 #include "backstep/sim/trace.hpp"
+#include "terminal_text.hpp"
 
 namespace {
 
@@ -48,14 +52,12 @@ using backstep::sim::EhssScenario;
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;  // also a write error or an internal error
 
-// Limits (docs/cli.md): those of a run's rows (about 430 bytes each, so the default is ~4.3 GB;
-// ehss_simulation.hpp), γ and the delay (ehss_options.hpp) are the library's; here the threads
+// Limits (docs/cli.md): those of a run's rows (about 430 bytes each, so the default is ~4.3 GB),
+// samples, γ, the delay and the seed are the library's (ehss_simulation.hpp); here the threads
 // and robustness draws of the study (each draw is six runs whose results, ~2 KB each, are held
 // until the summary).
 using backstep::sim::kDefaultMaxRows;
-using backstep::sim::kMaxGamma;
 using backstep::sim::kMaxRowsLimit;
-using backstep::sim::kMinGamma;
 constexpr int kMaxJobs = 256;
 constexpr int kMaxDraws = 10'000;
 
@@ -67,24 +69,63 @@ constexpr int kMaxDraws = 10'000;
 std::string missing_value(const std::string& text) { return "is missing its value (next came " + text + ")"; }
 bool looks_like_flag(const std::string& text) { return text.rfind("--", 0) == 0; }
 
+// Numbers are read one way on every flag, as a scenario file (TOML) writes them: decimal, no
+// spaces, an optional sign; a real may have a fraction and an exponent. Neither strtod's hex,
+// "inf" and leading spaces nor strtoll's base prefixes get through, and the validators hand
+// CLI11 the number rewritten canonically, so that its own conversion cannot read it otherwise
+// ("010" is ten, never eight).
+bool is_decimal_integer(const std::string& text) {
+  std::size_t i = text.size() > 0 && (text[0] == '-' || text[0] == '+') ? 1 : 0;
+  if (i == text.size()) return false;
+  for (; i < text.size(); ++i)
+    if (!std::isdigit(static_cast<unsigned char>(text[i]))) return false;
+  return true;
+}
+
+bool is_decimal_real(const std::string& text) {
+  std::size_t i = text.size() > 0 && (text[0] == '-' || text[0] == '+') ? 1 : 0;
+  const auto digits = [&] {
+    const std::size_t start = i;
+    while (i < text.size() && std::isdigit(static_cast<unsigned char>(text[i]))) ++i;
+    return i - start;
+  };
+  std::size_t mantissa = digits();
+  if (i < text.size() && text[i] == '.') {
+    ++i;
+    mantissa += digits();
+  }
+  if (mantissa == 0) return false;
+  if (i < text.size() && (text[i] == 'e' || text[i] == 'E')) {
+    ++i;
+    if (i < text.size() && (text[i] == '-' || text[i] == '+')) ++i;
+    if (digits() == 0) return false;
+  }
+  return i == text.size();
+}
+
 // The number in `text`, or a message saying why it is not one (std::nullopt: OK).
 std::optional<std::string> parse_real(const std::string& text, double& value) {
   if (looks_like_flag(text)) return missing_value(text);
   if (text.empty()) return std::string("is empty, expected a number");
+  if (!is_decimal_real(text)) return "'" + text + "' is not a number";
   char* end = nullptr;
   errno = 0;
   value = std::strtod(text.c_str(), &end);
-  if (end != text.c_str() + text.size()) return "'" + text + "' is not a number";
-  if (std::isnan(value) || (std::isinf(value) && errno != ERANGE)) return "must be a finite number, got " + text;
   // strtod's ERANGE: an overflow to ±inf or an underflow to 0 or a subnormal, which would
   // otherwise silently change meaning (--gamma 1e-400 would be 0: no adaptation).
   if (errno == ERANGE) return "is out of range, got " + text + " (beyond what a double holds)";
   return std::nullopt;
 }
 
-enum class Sign { positive, non_negative };
+// The shortest text that reads back as exactly `value`.
+std::string canonical_text(double value) {
+  char text[32];
+  return std::string(text, std::to_chars(text, text + sizeof text, value).ptr);
+}
 
-// A finite real number, positive or >= 0.
+enum class Sign { positive, non_negative, any };
+
+// A finite real number: positive, >= 0, or any.
 CLI::Validator real_number(Sign sign) {
   return CLI::Validator(
       [sign](std::string& text) -> std::string {
@@ -92,43 +133,35 @@ CLI::Validator real_number(Sign sign) {
         if (const auto error = parse_real(text, value)) return *error;
         if (sign == Sign::positive && !(value > 0.0)) return "must be positive, got " + text;
         if (sign == Sign::non_negative && !(value >= 0.0)) return "must be >= 0, got " + text;
+        text = canonical_text(value);
         return {};
       },
-      sign == Sign::positive ? "POSITIVE" : "NON-NEGATIVE");
+      sign == Sign::positive ? "POSITIVE" : sign == Sign::non_negative ? "NON-NEGATIVE" : "NUMBER");
 }
 
-// A decimal integer in [lo, hi].
-CLI::Validator integer_in(long long lo, long long hi) {
+// A decimal integer in [lo, hi] (unsigned: up to 2^64 - 1 when hi is given as such).
+CLI::Validator integer_in(long long lo, unsigned long long hi) {
+  const bool positive = lo == 1 && hi == static_cast<unsigned long long>(LLONG_MAX);
+  const std::string range =
+      positive ? "a positive integer" : "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
   return CLI::Validator(
-      [lo, hi](std::string& text) -> std::string {
+      [lo, hi, range](std::string& text) -> std::string {
         if (looks_like_flag(text)) return missing_value(text);
-        const std::string range =
-            hi == LLONG_MAX ? (lo == 1 ? "a positive integer" : "an integer >= " + std::to_string(lo))
-                            : "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
-        char* end = nullptr;
+        if (!is_decimal_integer(text)) return "must be " + range + ", got '" + text + "'";
         errno = 0;
-        const long long value = std::strtoll(text.c_str(), &end, 10);
-        if (text.empty() || end != text.c_str() + text.size()) return "must be " + range + ", got '" + text + "'";
-        if (errno == ERANGE || value < lo || value > hi) return "must be " + range + ", got " + text;
+        if (text[0] == '-') {
+          const long long value = std::strtoll(text.c_str(), nullptr, 10);
+          if (errno == ERANGE || value < lo) return "must be " + range + ", got " + text;
+          text = std::to_string(value);
+        } else {
+          const unsigned long long value = std::strtoull(text.c_str(), nullptr, 10);
+          if (errno == ERANGE || value > hi || (lo > 0 && value < static_cast<unsigned long long>(lo)))
+            return "must be " + range + ", got " + text;
+          text = std::to_string(value);
+        }
         return {};
       },
-      hi == LLONG_MAX && lo == 1 ? "POSITIVE" : "[" + std::to_string(lo) + "," + std::to_string(hi) + "]");
-}
-
-// A decimal integer in [0, 2^64 - 1] (strtoull alone would take "-1" as 2^64 - 1).
-CLI::Validator unsigned_64() {
-  return CLI::Validator(
-      [](std::string& text) -> std::string {
-        if (looks_like_flag(text)) return missing_value(text);
-        char* end = nullptr;
-        errno = 0;
-        (void)std::strtoull(text.c_str(), &end, 10);
-        if (text.empty() || text[0] == '-' || text[0] == '+' || end != text.c_str() + text.size() ||
-            errno == ERANGE)
-          return "must be an integer from 0 to 18446744073709551615, got '" + text + "'";
-        return {};
-      },
-      "");
+      positive ? "POSITIVE" : "[" + std::to_string(lo) + "," + std::to_string(hi) + "]");
 }
 
 // Any text that is not the next flag and not empty (file names, lists, choices).
@@ -156,29 +189,11 @@ CLI::Validator sensor_list() {
       "");
 }
 
-std::string format_real(double value) {
-  std::ostringstream text;
-  text << value;
-  return text.str();
-}
-
-// 0, or a finite number from lo to hi.
-CLI::Validator zero_or_real_in(double lo, double hi) {
-  return CLI::Validator(
-      [lo, hi](std::string& text) -> std::string {
-        double value = 0.0;
-        if (const auto error = parse_real(text, value)) return *error;
-        if (value != 0.0 && !(value >= lo && value <= hi))
-          return "must be 0 or from " + format_real(lo) + " to " + format_real(hi) + ", got " + text;
-        return {};
-      },
-      "0 or [" + format_real(lo) + "," + format_real(hi) + "]");
-}
-
 // For new flags too: kPositive (rates, limits), kNonNegative (noise levels), integer_in(lo, hi)
 // (counts, delays), kText (names, choices; before CLI::IsMember).
 const CLI::Validator kPositive = real_number(Sign::positive);
 const CLI::Validator kNonNegative = real_number(Sign::non_negative);
+const CLI::Validator kReal = real_number(Sign::any);
 const CLI::Validator kText = string_value();
 
 // "--gains 100,100,50,50,50": exactly five positive finite numbers.
@@ -229,6 +244,48 @@ void install_signal_handlers() {
 
 // ---- Output ---------------------------------------------------------------------------------
 
+// Whether two paths name one file: the same path once links are followed (a dangling link
+// names its target), or the same inode (a hard link).
+bool same_file(const std::filesystem::path& a, const std::filesystem::path& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const auto resolved = [&ec](const fs::path& p) {
+    fs::path target = p;
+    try {
+      target = backstep::sim::resolve_output_path(p);
+    } catch (const std::exception&) {  // not a file to write: compared as it is
+    }
+    return fs::weakly_canonical(fs::absolute(target, ec), ec);
+  };
+  if (resolved(a) == resolved(b)) return true;
+  return fs::equivalent(a, b, ec) && !ec;
+}
+
+// Why the outputs of a run would overwrite each other or the scenario they come from (a
+// message naming the flag), or std::nullopt. A trace's partial file counts as its output.
+std::optional<std::string> find_output_clash(const std::string& out, const std::string& modes,
+                                             const std::string& scenario) {
+  using backstep::sim::CsvTraceFile;
+  if (!scenario.empty()) {
+    if (same_file(out, scenario)) return "--out: '" + out + "' is the --scenario file";
+    if (!modes.empty() && same_file(modes, scenario)) return "--modes: '" + modes + "' is the --scenario file";
+  }
+  if (modes.empty()) return std::nullopt;
+  if (same_file(out, modes)) return "--modes: '" + modes + "' is the file --out writes ('" + out + "')";
+  const auto partial_of = [](const std::string& path) {
+    try {
+      return CsvTraceFile::partial_path(backstep::sim::resolve_output_path(path));
+    } catch (const std::exception&) {
+      return CsvTraceFile::partial_path(path);
+    }
+  };
+  if (same_file(partial_of(out), modes))
+    return "--modes: '" + modes + "' is where --out keeps a failed run's rows";
+  if (same_file(partial_of(modes), out))
+    return "--out: '" + out + "' is where --modes keeps a failed run's rows";
+  return std::nullopt;
+}
+
 // Ends a trace: commits it, or after `failure` (or a failed commit) keeps it as partial.
 // Returns the failure ("" on success) with the path of what was kept appended.
 std::string finish_trace(backstep::sim::CsvTraceFile& file, std::string failure) {
@@ -264,6 +321,7 @@ struct Options {
   double output_step_s = 1e-3;
   long max_steps = 500000;
   long long max_rows = kDefaultMaxRows;
+  long long max_samples = backstep::sim::kDefaultMaxSamples;
   std::string out;
   double sample_rate_hz = 0.0;
   std::string noise = "off";
@@ -384,7 +442,8 @@ int run_rig_study(const StudyCommand& command) {
     std::cerr << "ehss_sim study: error: " << e.what() << "\n";
     return kExitSimulationFailed;
   }
-  std::fprintf(stderr, "ehss_sim study --rig: %s, %s\n", (dir / "rig.md").c_str(), (dir / "sensors.md").c_str());
+  std::fprintf(stderr, "ehss_sim study --rig: %s, %s\n", ehss_sim::printable((dir / "rig.md").string()).c_str(),
+               ehss_sim::printable((dir / "sensors.md").string()).c_str());
   return 0;
 }
 
@@ -480,7 +539,7 @@ int run_study(const StudyCommand& command) {
   for (const auto& r : robustness) robustness_failed += r.ok() ? 0 : 1;
   std::fprintf(stderr, "ehss_sim study: %zu design runs (%d failed), %zu robustness runs (%d failed), "
                "%d files not written -> %s\n",
-               design.size(), failed, robustness.size(), robustness_failed, write_failures, dir.string().c_str());
+               design.size(), failed, robustness.size(), robustness_failed, write_failures, ehss_sim::printable(dir.string()).c_str());
   return failed == 0 && example_failure.empty() && write_failures == 0 ? 0 : kExitSimulationFailed;
 }
 
@@ -515,37 +574,39 @@ int run_command_line(int argc, char** argv) {
   app.add_option("--case", o.reference_case, "Reference: step (0.1 m, 6th-order prefilter) or sine (0.1 sin t m)")
       ->check(kText)->check(CLI::IsMember({"step", "sine"}))->capture_default_str();
   app.add_option("--duration", o.duration_s, "Simulated time in s (default: 2 for step, 10 for sine)")
-      ->check(kPositive);
+      ->transform(kPositive);
   app.add_option("--gains", o.gains, "Gains c1,...,c5 (1/s), comma-separated")->check(kText)->capture_default_str();
   app.add_option("--gamma", o.gamma, "Adaptation rate γ: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²; 0 = no adaptation")
-      ->check(zero_or_real_in(kMinGamma, kMaxGamma))->capture_default_str();
+      ->transform(kReal)->capture_default_str();  // its range is the scenario's rule
   app.add_option("--plant", o.plant, "real: thesis plant (sgn(x_v) orifice); matched: exactly the controller's model class")
       ->check(kText)->check(CLI::IsMember({"real", "matched"}))->capture_default_str();
   app.add_option("--controller", o.controller, "closed-form (generated, fast) or dual (generic dual-number core)")
       ->check(kText)->check(CLI::IsMember({"closed-form", "dual"}))->capture_default_str();
-  app.add_option("--rtol", o.relative_tolerance, "CVODE relative tolerance")->check(kPositive)->capture_default_str();
-  app.add_option("--atol", o.absolute_tolerance, "CVODE absolute tolerance (per-unit states)")->check(kPositive)->capture_default_str();
-  app.add_option("--output-step", o.output_step_s, "Output grid step in s")->check(kPositive)->capture_default_str();
+  app.add_option("--rtol", o.relative_tolerance, "CVODE relative tolerance")->transform(kPositive)->capture_default_str();
+  app.add_option("--atol", o.absolute_tolerance, "CVODE absolute tolerance (per-unit states)")->transform(kPositive)->capture_default_str();
+  app.add_option("--output-step", o.output_step_s, "Output grid step in s")->transform(kPositive)->capture_default_str();
   app.add_option("--max-steps", o.max_steps, "CVODE step limit between two output times")
-      ->check(integer_in(1, LONG_MAX))->capture_default_str();
+      ->transform(integer_in(1, LONG_MAX))->capture_default_str();
   app.add_option("--max-rows", o.max_rows, "Refuse a run that would write more rows (~430 bytes each)")
-      ->check(integer_in(1, kMaxRowsLimit))->capture_default_str();
+      ->transform(integer_in(1, kMaxRowsLimit))->capture_default_str();
+  app.add_option("--max-samples", o.max_samples, "Refuse a sampled run that would take more samples")
+      ->transform(integer_in(1, backstep::sim::kMaxSamplesLimit))->capture_default_str();
   app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv); only a regular file (or a link to one) is replaced")
       ->check(kText);
   app.add_option("--sample-rate", o.sample_rate_hz,
                  "Run the controller sampled at this rate (Hz), zero-order hold, estimates updated "
                  "by forward Euler at the samples; 0 = continuous (the controller inside the ODE)")
-      ->check(kNonNegative)->capture_default_str();
+      ->transform(kNonNegative)->capture_default_str();
   app.add_option("--noise", o.noise, "Sensor noise of a sampled run: off, or on (σ: x_L 1 um, v_L 1 mm/s, "
                  "P_L 0.1 % of P_s, x_v 1 um, v_v 1 mm/s; scaled by --noise-scale)")
       ->check(kText)->check(CLI::IsMember({"off", "on"}))->capture_default_str();
   app.add_option("--noise-scale", o.noise_scale, "Factor on the default noise's σ")
-      ->check(kNonNegative)->capture_default_str();
-  app.add_option("--seed", o.seed, "Seed of the sensor noise (an integer 0 .. 2^64-1)")
-      ->check(unsigned_64())->capture_default_str();
+      ->transform(kNonNegative)->capture_default_str();
+  app.add_option("--seed", o.seed, "Seed of the sensor noise (an integer 0 .. 2^63-1)")
+      ->transform(integer_in(0, backstep::sim::kMaxSeed))->capture_default_str();
   app.add_option("--delay-samples", o.delay_samples,
                  "Computation delay of a sampled run: u computed at t_k is applied from t_{k+D}")
-      ->check(integer_in(0, backstep::sim::kMaxDelaySamples))->capture_default_str();
+      ->transform(integer_in(0, backstep::sim::kMaxDelaySamples))->capture_default_str();
   app.add_option("--design", o.design,
                  "thesis: the thesis' normalized adaptation (works only as an ODE); robust: rates from the "
                  "sampled-data mode analysis, projection, nonlinear damping, Kalman-filtered measurements; "
@@ -558,14 +619,14 @@ int run_command_line(int argc, char** argv) {
                  "(fastest mode, the largest sample period an explicit update keeps stable)")
       ->check(kText);
   app.add_option("--spool-limit", o.spool_limit_m, "Saturate the spool command at ±M metres (absent: none)")
-      ->check(kPositive);
+      ->transform(kPositive);
   app.add_option("--sensors", o.sensors,
                  "States a sampled controller reads, comma-separated from x_L,v_L,P_L,x_v,v_v, or all; the "
                  "Kalman filter estimates the rest")
       ->check(kText)->check(sensor_list())->capture_default_str();
   app.add_option("--position-resolution", o.position_resolution_m,
                  "Resolution of the position sensor in m (an encoder's count; 0 = none), sampled runs")
-      ->check(kNonNegative)->capture_default_str();
+      ->transform(kNonNegative)->capture_default_str();
   app.add_option("--estimates", o.estimates,
                  "The modular design's parameters: identified (its identifier), or true (the oracle baseline: "
                  "the law reads the rig's true parameters, nothing adapts)")
@@ -586,14 +647,15 @@ int run_command_line(int argc, char** argv) {
                "robustness study and example (2.66); traces, summary.csv/.md in --out");
   study_app->add_option("--out", study.out, "Output folder (created if missing)")->check(kText)->required();
   study_app->add_option("--jobs", study.jobs, "Parallel runs (at most 256)")
-      ->check(integer_in(1, kMaxJobs))->capture_default_str();
+      ->transform(integer_in(1, kMaxJobs))->capture_default_str();
   study_app->add_option("--draws", study.draws, "Robustness draws (0: none; at most 10000)")
-      ->check(integer_in(0, kMaxDraws))->capture_default_str();
-  study_app->add_option("--seed", study.seed, "Seed of the robustness draws")->check(unsigned_64())->capture_default_str();
+      ->transform(integer_in(0, kMaxDraws))->capture_default_str();
+  study_app->add_option("--seed", study.seed, "Seed of the robustness draws")
+      ->transform(integer_in(0, std::numeric_limits<std::uint64_t>::max()))->capture_default_str();
   study_app->add_option("--sampled-draws", study.sampled_draws,
                         "Robustness draws also run sampled at 5 kHz with noise (robust and modular designs, PID); "
                         "default 20, 100 with --long")
-      ->check(integer_in(0, kMaxDraws));
+      ->transform(integer_in(0, kMaxDraws));
   study_app->add_flag("--skip-sampled", study.skip_sampled,
                       "Leave out the sampled-data and noise-scale parts (a quick check of the rest)");
   study_app->add_flag("--rig", study.rig,
@@ -670,6 +732,8 @@ int run_command_line(int argc, char** argv) {
     if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::sim::kModesInterval_s;
     if (const auto rows = backstep::sim::find_row_limit_problem(scenario, o.max_rows))
       throw CLI::ValidationError("--max-rows", *rows);
+    if (const auto samples = backstep::sim::find_sample_limit_problem(scenario, o.max_samples))
+      throw CLI::ValidationError("--max-samples", *samples);
     // The library's own refusal, named by the flag that set the field, else by the file.
     if (const auto problem = backstep::sim::find_ehss_scenario_problem(scenario)) {
       const char* option = backstep::sim::ehss_option_for_field(problem->field);
@@ -690,6 +754,7 @@ int run_command_line(int argc, char** argv) {
     return kExitBadInput;
   }
   if (o.print_scenario) {
+    std::signal(SIGXFSZ, SIG_IGN);  // a file size limit: EFBIG and exit 3, not death by signal
     backstep::sim::write_ehss_scenario(std::cout, scenario);
     std::cout.flush();
     if (!std::cout) {
@@ -701,6 +766,10 @@ int run_command_line(int argc, char** argv) {
   const std::string case_name = scenario.reference_case == EhssCase::step ? "step" : "sine";
   if (o.out.empty()) o.out = "ehss_" + case_name + ".csv";
 
+  if (const auto clash = find_output_clash(o.out, o.modes_out, o.scenario_path)) {
+    std::cerr << "ehss_sim: error: " << *clash << "\n";
+    return kExitBadInput;
+  }
   install_signal_handlers();  // before the temporary exists: a signal must never leave it behind
   std::unique_ptr<backstep::sim::CsvTraceFile> file, modes_file;
   try {
@@ -733,6 +802,7 @@ int run_command_line(int argc, char** argv) {
   if (!failure.empty()) {
     std::cerr << "ehss_sim: " << (backstep::sim::stop_signal() ? "stopped" : "simulation failed") << " after t = "
               << result.outcome.last_output_time << " s: " << failure << "; " << o.out << " was not touched\n";
+    modes_file.reset();  // its temporary goes before the process dies of the signal
     if (const int signal_number = backstep::sim::stop_signal()) die_of_signal(signal_number);
     return kExitSimulationFailed;
   }
@@ -741,6 +811,8 @@ int run_command_line(int argc, char** argv) {
       write_modes(result, *modes_file);
     } catch (const std::exception& e) {
       std::cerr << "ehss_sim: error: --modes: " << e.what() << "\n";
+      modes_file.reset();
+      if (const int signal_number = backstep::sim::stop_signal()) die_of_signal(signal_number);
       return kExitSimulationFailed;
     }
   }
@@ -758,7 +830,7 @@ int run_command_line(int argc, char** argv) {
                "  CVODE: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
                case_name.c_str(), scenario.plant == EhssPlantKind::real ? "real" : "matched",
                controller_label.c_str(), result.rows,
-               o.out.c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
+               ehss_sim::printable(o.out).c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
                result.peak_abs_u_m, stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
                result.wall_time_s);
   if (!result.estimates.empty()) {
@@ -774,12 +846,15 @@ int run_command_line(int argc, char** argv) {
 
 // Every exit is 0, 2, 3 or 128 + signal: whatever escapes is reported in one line.
 int main(int argc, char** argv) {
+  // Messages echo the user's input: on the terminal it is shown escaped and cut to a readable
+  // length. Never destroyed: std::cerr may be flushed after main returns.
+  std::cerr.rdbuf(new ehss_sim::TerminalSafeBuffer(std::cerr.rdbuf()));
   try {
     return run_command_line(argc, argv);
   } catch (const std::bad_alloc&) {
     std::fputs("ehss_sim: error: out of memory\n", stderr);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "ehss_sim: error: %s\n", e.what());
+    std::fprintf(stderr, "ehss_sim: error: %s\n", ehss_sim::printable(e.what()).c_str());
   } catch (...) {
     std::fputs("ehss_sim: error: unexpected internal error\n", stderr);
   }

@@ -35,9 +35,11 @@ DEFAULT_GAINS = (100.0, 100.0, 50.0, 50.0, 50.0)
 DEFAULT_STUDY_SEED = 20261213
 
 _LONG_MAX = 2**63 - 1
-_UINT64_MAX = 2**64 - 1
+_UINT64_MAX = 2**64 - 1  # a study's seed (draws are seed + draw)
+_MAX_SEED = _core.MAX_SEED  # a scenario's noise seed (a TOML integer)
 _MAX_ROWS_LIMIT = _core.MAX_ROWS_LIMIT
 _MAX_DELAY_SAMPLES = _core.MAX_DELAY_SAMPLES
+_MAX_SAMPLES_LIMIT = _core.MAX_SAMPLES_LIMIT
 _MAX_JOBS = 256
 _MAX_DRAWS = 10_000
 
@@ -167,6 +169,7 @@ def simulate(
     output_step: float = 1e-3,
     max_steps: int = 500_000,
     max_rows: int = 10_000_000,
+    max_samples: int = 100_000_000,
     noise_scale: float = 1.0,
     delay_samples: int = 0,
     spool_limit: Optional[float] = None,
@@ -186,13 +189,14 @@ def simulate(
       plant: "real" (the thesis plant) or "matched" (the controller's model class)  [--plant]
       sample_rate: Hz; None or 0: the controller inside the ODE, else sampled (ZOH)  [--sample-rate]
       noise: sensor noise of a sampled run (True/"on")  [--noise]
-      seed: of the noise, 0 .. 2**64-1  [--seed]
+      seed: of the noise, 0 .. 2**63-1  [--seed]
       design: "thesis", "robust" or "modular"  [--design]
       controller: "closed-form" or "dual"  [--controller]
       rtol, atol: CVODE tolerances (atol per unit)  [--rtol, --atol]
       output_step: output grid step, s  [--output-step]
       max_steps: CVODE steps between two output times  [--max-steps]
       max_rows: refuse a run that would give more rows  [--max-rows]
+      max_samples: refuse a sampled run that would take more samples  [--max-samples]
       noise_scale: factor on the noise's σ  [--noise-scale]
       delay_samples: computation delay of a sampled run, samples  [--delay-samples]
       spool_limit: saturate the spool command at ±spool_limit m; None: none  [--spool-limit]
@@ -218,10 +222,11 @@ def simulate(
     options.output_step = _real("output_step", output_step)
     options.max_steps = _integer("max_steps", max_steps, 1, _LONG_MAX)
     options.max_rows = _integer("max_rows", max_rows, 1, _MAX_ROWS_LIMIT)
+    options.max_samples = _integer("max_samples", max_samples, 1, _MAX_SAMPLES_LIMIT)
     options.sample_rate = 0.0 if sample_rate is None else _real("sample_rate", sample_rate)
     options.noise = _noise(noise)
     options.noise_scale = _real("noise_scale", noise_scale)
-    options.seed = _integer("seed", seed, 0, _UINT64_MAX)
+    options.seed = _integer("seed", seed, 0, _MAX_SEED)
     options.delay_samples = _integer("delay_samples", delay_samples, 0, _MAX_DELAY_SAMPLES)
     options.spool_limit = None if spool_limit is None else _real("spool_limit", spool_limit)
     if not isinstance(modes, (bool, np.bool_)):

@@ -51,9 +51,12 @@ class ColumnTrace final : public TraceSink {
     for (auto& column : columns_) column.reserve(expected_rows_);
   }
   void row(const std::vector<double>& values) override {
-    if (stop_ != nullptr && stop_->requested()) throw std::runtime_error(kInterrupted);
+    poll();
     if (values.size() != columns_.size()) throw std::logic_error("ColumnTrace: row width differs from header");
     for (std::size_t i = 0; i < values.size(); ++i) columns_[i].push_back(values[i]);
+  }
+  void poll() override {
+    if (stop_ != nullptr && stop_->requested()) throw std::runtime_error(kInterrupted);
   }
   const std::vector<std::string>& names() const { return names_; }
   std::vector<std::vector<double>>& columns() { return columns_; }
@@ -251,6 +254,9 @@ PYBIND11_MODULE(_core, m) {
   // The integer ranges the Python layer converts into (the library checks them again).
   m.attr("MAX_ROWS_LIMIT") = kMaxRowsLimit;
   m.attr("MAX_DELAY_SAMPLES") = kMaxDelaySamples;
+  m.attr("MAX_SAMPLES_LIMIT") = kMaxSamplesLimit;
+  m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
+  m.attr("MAX_SEED") = kMaxSeed;
 
   // An option the library refused: args = (option name as ehss_sim spells it, message).
   static PyObject* option_error = PyErr_NewException("backstep._core.OptionError", PyExc_ValueError, nullptr);
@@ -278,6 +284,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("output_step", &EhssRunOptions::output_step_s)
       .def_readwrite("max_steps", &EhssRunOptions::max_steps)
       .def_readwrite("max_rows", &EhssRunOptions::max_rows)
+      .def_readwrite("max_samples", &EhssRunOptions::max_samples)
       .def_readwrite("sample_rate", &EhssRunOptions::sample_rate_hz)
       .def_readwrite("noise", &EhssRunOptions::noise)
       .def_readwrite("noise_scale", &EhssRunOptions::noise_scale)

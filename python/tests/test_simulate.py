@@ -170,6 +170,10 @@ REFUSALS = [
     ("--output-step 1e-12", {"output_step": 1e-12}, "max_rows"),
     ("--max-rows 10", {"max_rows": 10}, "max_rows"),
     ("--max-rows 0", {"max_rows": 0}, "max_rows"),
+    ("--max-samples 0", {"max_samples": 0}, "max_samples"),
+    ("--sample-rate 1000 --max-samples 10", {"sample_rate": 1000, "max_samples": 10}, "max_samples"),
+    ("--seed 9223372036854775808 --sample-rate 5000", {"seed": 2**63, "sample_rate": 5000}, "seed"),
+    ("--delay-samples 1000001 --sample-rate 5000", {"delay_samples": 1000001, "sample_rate": 5000}, "delay_samples"),
     # As is (no duration 0.01):
     ("--duration 1e20", {"duration": 1e20}, "max_rows"),
     ("--duration 1e20 --max-rows 1000000000000000", {"duration": 1e20, "max_rows": 10**15}, "max_rows"),
@@ -177,6 +181,8 @@ REFUSALS = [
     ("--output-step 5e-324", {"output_step": 5e-324}, "output_step"),
     ("--duration 1e400", {"duration": INF}, "duration"),
     ("--duration 0", {"duration": 0}, "duration"),
+    # A sampled run beyond the sample limit is refused before it starts (it would run for weeks).
+    ("--duration 0.02 --sample-rate 1e12", {"duration": 0.02, "sample_rate": 1e12}, "max_samples"),
 ]
 
 
@@ -208,7 +214,7 @@ def test_type_errors_of_python_arguments_are_value_errors_naming_them():
 
 def test_the_accepted_edge_values_run():
     # What ehss_sim accepts: γ = 0, the largest seed, sample rate 0 (continuous), both spellings.
-    for kwargs in [{"gamma": 0}, {"seed": 2**64 - 1}, {"sample_rate": 0}, {"noise": "off"},
+    for kwargs in [{"gamma": 0}, {"seed": 2**63 - 1}, {"sample_rate": 0}, {"noise": "off"},
                    {"gains": "10,10,10,10,10"}, {"gains": np.full(5, 10.0)}, {"max_steps": np.int64(500000)}]:
         result = ehss.simulate(duration=0.01, **kwargs)
         assert len(result.trace["t"]) == 11, kwargs

@@ -84,6 +84,7 @@ const char* ehss_option_for_field(const std::string& field) {
       {"sampling.noise", "noise"},
       {"sampling.noise_scale", "noise-scale"},
       {"sampling.delay_samples", "delay-samples"},
+      {"sampling.seed", "seed"},
       {"sampling.sensors", "sensors"},
       {"sampling.position_resolution_m", "position-resolution"},
       {"controller.estimates", "estimates"},
@@ -108,10 +109,7 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
     check_finite("gains", gain);
     if (!(gain > 0.0)) throw EhssOptionError("gains", "every gain must be positive and finite, got " + text_of(gain));
   }
-  check_finite("gamma", o.gamma);
-  if (o.gamma != 0.0 && !(o.gamma >= kMinGamma && o.gamma <= kMaxGamma))
-    throw EhssOptionError("gamma", "must be 0 or from " + text_of(kMinGamma) + " to " + text_of(kMaxGamma) +
-                                       ", got " + text_of(o.gamma));
+  check_finite("gamma", o.gamma);  // its range is the scenario's (find_ehss_scenario_problem)
   check_member("plant", o.plant, {"real", "matched"});
   check_member("controller", o.controller, {"closed-form", "dual"});
   check_positive("rtol", o.relative_tolerance);
@@ -119,6 +117,7 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   check_positive("output-step", o.output_step_s);
   check_integer("max-steps", o.max_steps, 1, LONG_MAX);
   check_integer("max-rows", o.max_rows, 1, kMaxRowsLimit);
+  check_integer("max-samples", o.max_samples, 1, kMaxSamplesLimit);
   check_non_negative("sample-rate", o.sample_rate_hz);
   check_non_negative("noise-scale", o.noise_scale);
   check_integer("delay-samples", o.delay_samples, 0, kMaxDelaySamples);
@@ -159,6 +158,8 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
 
   // Then how they combine, by the rules ehss_sim applies in the same order.
   if (const auto rows = find_row_limit_problem(scenario, o.max_rows)) throw EhssOptionError("max-rows", *rows);
+  if (const auto samples = find_sample_limit_problem(scenario, o.max_samples))
+    throw EhssOptionError("max-samples", *samples);
   if (const auto problem = find_ehss_scenario_problem(scenario)) {
     const char* option = ehss_option_for_field(problem->field);
     throw EhssOptionError(option != nullptr ? option : problem->field, problem->message);

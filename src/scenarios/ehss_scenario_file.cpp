@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <string_view>
@@ -259,6 +260,56 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
   return row[b.size()];
 }
 
+// toml++ parses, and frees, nested tables and arrays recursively: a file nested tens of
+// thousands deep (a 100 KB line of dotted keys) overflows the stack. A scenario is three
+// levels deep; this scan refuses anything deeper than kMaxNesting before the parser sees it.
+constexpr int kMaxNesting = 32;
+
+// Where `text` first nests keys, tables or arrays more than kMaxNesting deep ("line:column"),
+// or std::nullopt. A small TOML lexer: strings and comments are skipped; a dot counts in a key
+// (a dotted key or table header), not in a value (a number's decimal point).
+std::optional<std::string> find_excessive_nesting(std::string_view text) {
+  std::vector<char> open;  // 'h' a table header, '[' an array, '{' an inline table
+  bool in_key = true;      // a key is being read (else a value)
+  int dots = 0;
+  std::size_t line = 1, line_start = 0;
+  auto here = [&](std::size_t i) { return std::to_string(line) + ":" + std::to_string(i - line_start + 1); };
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char ch = text[i];
+    if (ch == '\n') {
+      ++line, line_start = i + 1;
+      if (open.empty()) in_key = true, dots = 0;
+    } else if (ch == '#') {
+      while (i + 1 < text.size() && text[i + 1] != '\n') ++i;
+    } else if (ch == '"' || ch == '\'') {
+      const bool multiline = text.compare(i, 3, std::string(3, ch)) == 0;
+      const std::string_view close = multiline ? std::string_view(ch == '"' ? "\"\"\"" : "'''")
+                                               : std::string_view(ch == '"' ? "\"" : "'");
+      i += multiline ? 3 : 1;
+      while (i < text.size() && text.compare(i, close.size(), close) != 0) {
+        if (text[i] == '\\' && ch == '"') ++i;  // an escape in a basic string
+        if (i < text.size() && text[i] == '\n') ++line, line_start = i + 1;
+        ++i;
+      }
+      i += close.size() - 1;
+    } else if (ch == '.' && in_key) {
+      if (++dots > kMaxNesting) return here(i);
+    } else if (ch == '=' && in_key) {
+      in_key = false, dots = 0;
+    } else if (ch == '[' || ch == '{') {
+      open.push_back(ch == '{' ? '{' : in_key ? 'h' : '[');
+      if (static_cast<int>(open.size()) > kMaxNesting) return here(i);
+      if (ch == '{') in_key = true, dots = 0;
+    } else if ((ch == ']' || ch == '}') && !open.empty()) {
+      open.pop_back();
+      in_key = !open.empty() && open.back() == 'h';
+    } else if (ch == ',' && !open.empty() && open.back() == '{') {
+      in_key = true, dots = 0;
+    }
+  }
+  return std::nullopt;
+}
+
 std::string position_of(const toml::source_region& region) {
   return std::to_string(region.begin.line) + ":" + std::to_string(region.begin.column);
 }
@@ -332,6 +383,9 @@ class Reader {
     else
       fail(node.source(), key, "expected a number, got " + type_name(node));
     if (!std::isfinite(value)) fail(node.source(), key, "must be a finite number");
+    // As a flag's text is read (strtod's ERANGE): a subnormal would silently lose its digits.
+    if (value != 0.0 && std::abs(value) < std::numeric_limits<double>::min())
+      fail(node.source(), key, "is out of range (beyond what a double holds)");
     return value;
   }
 
@@ -432,6 +486,9 @@ std::string EhssScenarioFile::where(const std::string& key) const {
 
 EhssScenarioFile parse_ehss_scenario(const std::string& text, const std::string& source,
                                      std::optional<EhssCase> reference_case) {
+  if (const auto where = find_excessive_nesting(text))
+    throw EhssScenarioFileError(source + ":" + *where + ": keys, tables or arrays nested more than " +
+                                std::to_string(kMaxNesting) + " levels deep: not a scenario file");
   toml::table table;
   try {
     table = toml::parse(text, source);

@@ -123,8 +123,9 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
   for (std::size_t i = 0; i < s.c.size(); ++i)
     if (!(s.c[i] > 0.0) || !std::isfinite(s.c[i]))
       return problem("controller.c", "gain c" + std::to_string(i + 1) + " must be positive and finite");
-  if (!(s.gamma >= 0.0) || !std::isfinite(s.gamma))
-    return problem("controller.gamma", "gamma must be >= 0 and finite");
+  if (!(s.gamma == 0.0 || (s.gamma >= kMinGamma && s.gamma <= kMaxGamma)))
+    return problem("controller.gamma", "must be 0 or from " + format_number(kMinGamma) + " to " +
+                                           format_number(kMaxGamma) + ", got " + format_number(s.gamma));
   for (const auto* set : {&s.plant_parameters, &s.controller_nominal})
     if (const auto invalid = set->first_invalid())
       return problem((set == &s.plant_parameters ? "plant." : "controller_nominal.") + std::string(invalid->name),
@@ -197,7 +198,12 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
   const EhssSampling& sampling = s.sampling;
   if (!(sampling.sample_rate_hz >= 0.0) || !std::isfinite(sampling.sample_rate_hz))
     return problem("sampling.sample_rate_hz", "sample rate must be >= 0 and finite (0 = continuous)");
-  if (sampling.delay_samples < 0) return problem("sampling.delay_samples", "delay must be >= 0 samples");
+  if (sampling.delay_samples < 0 || sampling.delay_samples > kMaxDelaySamples)
+    return problem("sampling.delay_samples", "must be an integer from 0 to " + std::to_string(kMaxDelaySamples) +
+                                                 " (samples), got " + std::to_string(sampling.delay_samples));
+  if (sampling.seed > kMaxSeed)
+    return problem("sampling.seed", "must be an integer from 0 to " + std::to_string(kMaxSeed) + " (2^63 - 1), got " +
+                                        std::to_string(sampling.seed));
   if (!sampling.sampled() && sampling.delay_samples > 0)
     return problem("sampling.delay_samples", "a delay needs a sample rate");
   if (!sampling.sampled() && sampling.noise)
@@ -624,7 +630,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
     }
   };
   const ControllerModel::State x0 = model.to_model(ehss::PhysicalState::Zero());
-  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row)); });
+  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); })); });
   result.estimates = estimate_summaries(loop.controller(), s, model);
   return result;
 }
@@ -786,7 +792,7 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
     writer.finish(snapshot.t, u_m);
   };
   const ControllerModel::State x0 = ControllerModel::State::Zero();
-  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row)); });
+  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); })); });
   return result;
 }
 
@@ -904,6 +910,21 @@ EhssScenario EhssScenario::defaults(EhssCase reference_case) { return make_defau
 
 std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario) {
   return first_problem(scenario);
+}
+
+std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenario, long long max_samples) {
+  const double duration_s = scenario.simulation.duration_s, rate_hz = scenario.sampling.sample_rate_hz;
+  if (!scenario.sampling.sampled() || !(duration_s > 0.0) || !std::isfinite(duration_s) || !std::isfinite(rate_hz))
+    return std::nullopt;
+  // t = 0 and every sample until the end, computed in double: the count may not fit an integer.
+  const double samples = std::floor(duration_s * rate_hz) + 1.0;
+  if (samples <= static_cast<double>(max_samples)) return std::nullopt;
+  char text[300];
+  std::snprintf(text, sizeof text,
+                "a duration of %g s at a sample rate of %g Hz would take %.4g samples, more than the limit of %lld: "
+                "lower the sample rate, shorten the duration or raise the limit",
+                duration_s, rate_hz, samples, max_samples);
+  return std::string(text);
 }
 
 std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows) {

@@ -27,6 +27,7 @@ struct EhssRunOptions {
   double output_step_s = 1e-3;             ///< output grid step (s)
   long long max_steps = 500000;            ///< CVODE steps between two output times
   long long max_rows = kDefaultMaxRows;    ///< refuse a run that would produce more rows
+  long long max_samples = kDefaultMaxSamples;  ///< refuse a sampled run of more samples
   double sample_rate_hz = 0.0;             ///< 0: continuous controller
   bool noise = false;                      ///< default sensor noise (sampled runs only)
   double noise_scale = 1.0;                ///< factor on the noise's σ
@@ -44,12 +45,6 @@ struct EhssRunOptions {
 /// once) or "all". Throws std::invalid_argument saying what is wrong.
 std::array<bool, 5> parse_ehss_sensors(const std::string& text);
 
-/// Limits shared by the front ends (the rows': kMaxRowsLimit). γ > 0 beyond these leaves
-/// Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside what a double holds for the
-/// thesis' parameters (find_ehss_scenario_problem checks Γ itself).
-constexpr long long kMaxDelaySamples = 1'000'000;
-constexpr double kMinGamma = 1e-100;
-constexpr double kMaxGamma = 1e100;
 /// Interval of the mode analysis when EhssRunOptions::modes is set (s).
 constexpr double kModesInterval_s = 0.01;
 
@@ -73,8 +68,9 @@ const char* ehss_option_for_field(const std::string& field);
 /// option by itself is checked as ehss_sim's flag validators check it: membership, finite
 /// numbers (a subnormal is out of range, as its text would be), positive or >= 0, integer
 /// ranges, five gains, γ = 0 or within [kMinGamma, kMaxGamma]. How they combine is then judged
-/// as ehss_sim judges it, by the library: find_row_limit_problem (named "max-rows"), then
-/// find_ehss_scenario_problem, its field named by ehss_option_for_field.
+/// as ehss_sim judges it, by the library: find_row_limit_problem (named "max-rows"),
+/// find_sample_limit_problem (named "max-samples"), then find_ehss_scenario_problem, its field
+/// named by ehss_option_for_field.
 EhssScenario ehss_scenario_from_options(const EhssRunOptions& options);
 
 }  // namespace backstep::sim

@@ -258,6 +258,25 @@ std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario
 constexpr long long kDefaultMaxRows = 10'000'000;
 constexpr long long kMaxRowsLimit = 1'000'000'000'000'000;
 
+/// The front ends' limit on a sampled run's samples: the default (a 1000 s run at 100 kHz), and
+/// the largest a caller may set. Checked before the run, like the rows: a sample rate of 1e12 Hz
+/// is refused at once instead of running for weeks.
+constexpr long long kDefaultMaxSamples = 100'000'000;
+constexpr long long kMaxSamplesLimit = 1'000'000'000'000'000;
+
+/// Limits of single fields, the same from every front end (find_ehss_scenario_problem): γ > 0
+/// beyond these leaves Γ = γ·diag(Θ_nom²), or the 1/Γ of the Lyapunov function, outside what a
+/// double holds for the thesis' parameters; the delay ring holds kMaxDelaySamples + 1 commands;
+/// a seed is a TOML integer (signed 64 bits), so that every scenario can be written to a file.
+constexpr long long kMaxDelaySamples = 1'000'000;
+constexpr double kMinGamma = 1e-100;
+constexpr double kMaxGamma = 1e100;
+constexpr std::uint64_t kMaxSeed = 9'223'372'036'854'775'807ULL;  // 2^63 - 1
+
+/// Why the scenario's sampled run would take more than `max_samples` samples, or std::nullopt
+/// (also for a continuous run, and for a duration or rate find_ehss_scenario_problem refuses).
+std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenario, long long max_samples);
+
 /// Why the scenario's run would give more than `max_rows` rows ("a duration of 2 s at an output
 /// step of 1e-12 s would write 2e+12 rows, more than the limit of 10000000: ..."), or
 /// std::nullopt. A duration or output step that is not positive and finite is left to

@@ -97,9 +97,11 @@ class SampledDataLoop {
 
   /// Runs from x0 at t = 0 over the output grid of `simulation` (its CVODE settings apply to
   /// the plant's pieces); sink(const Snapshot&, const DiscreteController&) at t = 0 and every
-  /// output time; it may throw to stop the run, which is reported like any failure.
-  template <class Sink>
-  SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink) {
+  /// output time, before_sample() before every sample; either may throw to stop the run (a stop
+  /// request, checked per sample), which is reported like any failure.
+  template <class Sink, class BeforeSample>
+  SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink,
+                        BeforeSample&& before_sample) {
     simulation.validate();
     SimulationOutcome outcome;
     const double h = options_.sample_period_s;
@@ -154,6 +156,7 @@ class SampledDataLoop {
         const double t_sample = static_cast<double>(next_sample) * h;
         const double t_output = simulation.output_time(next_output);
         if (t_sample <= t_output + tolerance) {
+          before_sample();
           advance(t_sample);
           dissipation_at_sample = dissipation_until(t_sample);  // with the old estimates
           take_sample(t_sample, y, pending, next_sample, held, snapshot);
@@ -178,6 +181,11 @@ class SampledDataLoop {
     }
     outcome.statistics = integrator.statistics();
     return outcome;
+  }
+
+  template <class Sink>
+  SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink) {
+    return run(x0, simulation, std::forward<Sink>(sink), [] {});
   }
 
   const DiscreteController& controller() const { return controller_; }

@@ -70,6 +70,9 @@ class TraceSink {
   virtual ~TraceSink() = default;
   virtual void header(const std::vector<std::string>& columns) = 0;
   virtual void row(const std::vector<double>& values) = 0;
+  /// Called between rows as well (a sampled run: before every sample), so that a stop request
+  /// is acted on within a sample, not an output step; throws to stop the run.
+  virtual void poll() {}
 };
 
 /// Keeps rows in memory (tests, studies).
@@ -378,7 +381,7 @@ class CsvTraceFile final : public TraceSink {
     file_.append(line + "\n");
   }
   void row(const std::vector<double>& values) override {
-    if (const int signal_number = stop_signal()) throw StopRequested(signal_number);
+    poll();
     if (values.size() != columns_) throw std::logic_error("CsvTraceFile: row width differs from header");
     // The same text as printf("%.12g") without printf's format parsing and locale: formatting
     // is a large share of a simulation's time (docs/performance.md).
@@ -391,6 +394,10 @@ class CsvTraceFile final : public TraceSink {
     *end++ = '\n';
     file_.unreserve(end);
     ++rows_;
+  }
+
+  void poll() override {
+    if (const int signal_number = stop_signal()) throw StopRequested(signal_number);
   }
 
   /// Replaces the target with the complete trace; throws std::runtime_error like
