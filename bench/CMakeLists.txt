@@ -60,15 +60,15 @@ else()
 endif()
 
 # ---- the benchmark binary ----
-# src/scenarios/ehss_simulation.cpp is compiled in rather than linked from backstep::ehss_simulation: the
-# library's inline functions and Eigen's alignment (16 vs 64 bytes with AVX-512) would otherwise
+# The runner (backstep_ehss_runner_sources, src/CMakeLists.txt) is compiled in rather than linked
+# from backstep::ehss_simulation: the library's inline functions and Eigen's alignment (16 vs 64 bytes with AVX-512) would otherwise
 # differ between -march=native code and the library's, and the linker keeps one of each.
 add_executable(backstep_bench
   bench_controller.cpp
   bench_chain.cpp
   bench_simulation.cpp
   heap_counter.cpp
-  ${PROJECT_SOURCE_DIR}/src/scenarios/ehss_simulation.cpp)
+  ${backstep_ehss_runner_sources})
 target_include_directories(backstep_bench PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)  # tests/test_plants.hpp
 find_package(Threads REQUIRED)

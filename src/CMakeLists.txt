@@ -1,6 +1,15 @@
 # backstep::ehss_simulation: the EHSS scenario runner, compiled once for the front ends.
-add_library(backstep_ehss_simulation STATIC scenarios/ehss_simulation.cpp scenarios/ehss_study.cpp scenarios/example_266.cpp
-  scenarios/ehss_options.cpp scenarios/ehss_identification.cpp)
+# The runner, one file per concern (the rules, what the runs share, the adaptive controller's
+# runs, PID's); the benchmark compiles the same files itself (bench/CMakeLists.txt).
+set(backstep_ehss_runner_sources
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_simulation.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_rules.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_runner.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_adaptive.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_pid.cpp)
+set(backstep_ehss_runner_sources ${backstep_ehss_runner_sources} PARENT_SCOPE)
+add_library(backstep_ehss_simulation STATIC ${backstep_ehss_runner_sources} scenarios/ehss_study.cpp
+  scenarios/example_266.cpp scenarios/ehss_options.cpp scenarios/ehss_identification.cpp)
 add_library(backstep::ehss_simulation ALIAS backstep_ehss_simulation)
 find_package(Threads REQUIRED)
 target_link_libraries(backstep_ehss_simulation PUBLIC backstep::sim Threads::Threads PRIVATE backstep_warnings)

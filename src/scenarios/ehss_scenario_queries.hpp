@@ -1,0 +1,22 @@
+// Questions about an EHSS scenario the rules and the runners both ask (a private header of
+// backstep::ehss_simulation).
+#pragma once
+
+#include <algorithm>
+#include <array>
+
+#include "backstep/scenarios/ehss_simulation.hpp"
+
+namespace backstep::sim::runner {
+
+/// Does the scenario run the modular design (the tuning-function controller, design modular)?
+inline bool runs_modular(const EhssScenario& s) {
+  return s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+}
+
+/// Does every state have a sensor?
+inline bool every_sensor(const std::array<bool, 5>& sensors) {
+  return std::all_of(sensors.begin(), sensors.end(), [](bool measured) { return measured; });
+}
+
+}  // namespace backstep::sim::runner

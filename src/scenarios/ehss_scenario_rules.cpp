@@ -1,0 +1,307 @@
+// The rules of an EHSS scenario: its defaults, what makes it invalid (one rule per field, named
+// as a scenario file names it), the limits of a run's rows and samples, the trace's columns.
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "backstep/ehss/model.hpp"
+#include "backstep/scenarios/ehss_closed_loop.hpp"
+#include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/sim/cvode_integrator.hpp"
+#include "ehss_scenario_queries.hpp"
+
+namespace backstep::sim {
+namespace {
+
+using ehss::ControllerModel;
+using runner::every_sensor;
+
+EhssScenario make_defaults(EhssCase reference_case) {
+  EhssScenario s;
+  s.reference_case = reference_case;
+  s.simulation.duration_s = reference_case == EhssCase::step ? 2.0 : 10.0;
+  s.simulation.output_step_s = 1e-3;
+  s.simulation.cvode.relative_tolerance = 1e-8;
+  s.simulation.cvode.absolute_tolerance = 1e-10;
+  s.simulation.cvode.use_exact_jacobian = false;  // difference quotients (docs/performance.md)
+  return s;
+}
+
+std::string format_number(double value) {
+  std::ostringstream text;
+  text << value;
+  return text.str();
+}
+
+// γ > 0 must keep every entry of Γ = γ·diag(Θ_nom²) and γ_k = γ·ϱ_k,nom² a normal finite number:
+// beyond that the controller refuses Γ (overflow) or adaptation silently vanishes (underflow).
+std::optional<std::string> gamma_range_problem(const EhssScenario& s) {
+  if (s.gamma == 0.0) return std::nullopt;
+  const ControllerModel model(s.controller_nominal, ehss::Scaling{});
+  const auto nominal = model.nominal_parameters();
+  double lowest = 0.0, highest = DBL_MAX;
+  bool zero = false;
+  for (const auto& squares : {Eigen::VectorXd(nominal.extended_theta().cwiseAbs2()),
+                              Eigen::VectorXd(nominal.rho().cwiseAbs2())})
+    for (Eigen::Index i = 0; i < squares.size(); ++i) {
+      if (!(squares(i) > 0.0)) {
+        zero = true;
+        continue;
+      }
+      lowest = std::max(lowest, DBL_MIN / squares(i));
+      highest = std::min(highest, DBL_MAX / squares(i));
+    }
+  if (zero)
+    return std::string("gamma must be 0 when a nominal parameter of Θ or ϱ is 0 (Γ = γ·Θ_nom² would not be "
+                       "positive definite)");
+  const auto gains = normalized_gains(s.c, s.gamma, nominal);
+  bool normal = gains.Gamma.allFinite() && gains.gamma.allFinite();
+  for (Eigen::Index i = 0; normal && i < gains.gamma.size(); ++i) normal = gains.gamma(i) >= DBL_MIN;
+  for (Eigen::Index i = 0; normal && i < gains.Gamma.rows(); ++i) normal = gains.Gamma(i, i) >= DBL_MIN;
+  if (normal) return std::nullopt;
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "gamma must be 0 or from %.3g to %.3g (Γ = γ·Θ_nom² must stay a finite normal number), got %g",
+                lowest, highest, s.gamma);
+  return std::string(text);
+}
+
+// What the design needs of the sensors of a sampled run (continuous runs read the exact state).
+std::optional<std::string> sensors_problem(const EhssScenario& s) {
+  if (!s.sampling.sampled() || every_sensor(s.sampling.sensors)) return std::nullopt;
+  const auto& sensors = s.sampling.sensors;
+  if (!sensors[0]) return std::string("the load position x_L must be measured (it is the tracked output)");
+  if (s.controller_kind == EhssControllerKind::pid || s.design != EhssDesign::modular) return std::nullopt;
+  if (!sensors[2] || !sensors[3])
+    return std::string("the modular design's identifier needs P_L and x_v measured (v_L and v_v may be missing: "
+                       "it reconstructs them from x_L and x_v)");
+  if (!s.modular.state_filter)
+    return std::string("with a sensor missing the modular design needs its state filter "
+                       "(controller.modular.state_filter = true) to estimate that state");
+  return std::nullopt;
+}
+
+// One rule per field; the field is named as in a scenario file (ehss_scenario_file.hpp).
+std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
+  auto problem = [](std::string field, std::string message) {
+    return std::optional<EhssScenarioProblem>(EhssScenarioProblem{std::move(field), std::move(message)});
+  };
+  for (std::size_t i = 0; i < s.c.size(); ++i)
+    if (!(s.c[i] > 0.0) || !std::isfinite(s.c[i]))
+      return problem("controller.c", "gain c" + std::to_string(i + 1) + " must be positive and finite");
+  if (!(s.gamma == 0.0 || (s.gamma >= kMinGamma && s.gamma <= kMaxGamma)))
+    return problem("controller.gamma", "must be 0 or from " + format_number(kMinGamma) + " to " +
+                                           format_number(kMaxGamma) + ", got " + format_number(s.gamma));
+  for (const auto* set : {&s.plant_parameters, &s.controller_nominal})
+    if (const auto invalid = set->first_invalid())
+      return problem((set == &s.plant_parameters ? "plant." : "controller_nominal.") + std::string(invalid->name),
+                     std::string("EHSS parameter ") + invalid->name + " " + invalid->requirement + ", got " +
+                         format_number(invalid->value));
+  if (const auto range = gamma_range_problem(s)) return problem("controller.gamma", *range);
+  if (s.controller_kind == EhssControllerKind::pid) {
+    const PidGains& g = s.pid;
+    const std::pair<double, const char*> gains[] = {
+        {g.kp_m_per_m, "kp_m_per_m"}, {g.ki_m_per_m_s, "ki_m_per_m_s"}, {g.kd_m_s_per_m, "kd_m_s_per_m"}};
+    for (const auto& [value, name] : gains)
+      if (!(value >= 0.0) || !std::isfinite(value))
+        return problem(std::string("controller.pid.") + name, "PID gains must be >= 0 and finite");
+    if (!(g.spool_limit_m > 0.0) || !std::isfinite(g.spool_limit_m))
+      return problem("controller.pid.spool_limit_m", "PID spool limit must be positive and finite");
+  }
+  if (s.design == EhssDesign::robust && s.controller_kind == EhssControllerKind::tuning_functions) {
+    const EhssRobustTuning& r = s.robust;
+    auto all_of = [](const auto& values, auto in_range) {
+      return std::all_of(values.begin(), values.end(), [&](double v) { return std::isfinite(v) && in_range(v); });
+    };
+    auto positive = [](double v) { return v > 0.0; };
+    auto non_negative = [](double v) { return v >= 0.0; };
+    if (!all_of(r.theta_rate, positive))
+      return problem("controller.robust.theta_rate", "robust adaptation rates must be positive and finite");
+    if (!all_of(r.rho_rate, positive))
+      return problem("controller.robust.rho_rate", "robust adaptation rates must be positive and finite");
+    const std::pair<const std::array<double, 5>*, const char*> damping[] = {
+        {&r.kappa_w, "kappa_w"}, {&r.kappa_theta, "kappa_theta"}, {&r.kappa_x, "kappa_x"}};
+    for (const auto& [values, name] : damping)
+      if (!all_of(*values, non_negative))
+        return problem(std::string("controller.robust.") + name, "nonlinear damping must be >= 0 and finite");
+    if (!(r.box >= 1.0) || !std::isfinite(r.box))
+      return problem("controller.robust.box", "the projection box factor must be >= 1 and finite");
+    if (!all_of(r.process_noise, non_negative))
+      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
+  }
+  if (s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions) {
+    const EhssModularTuning& m = s.modular;
+    if (!std::all_of(m.kappa_x.begin(), m.kappa_x.end(), [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.modular.kappa_x", "nonlinear damping must be >= 0 and finite");
+    if (!(m.filter_rate_rad_s > 0.0) || !std::isfinite(m.filter_rate_rad_s))
+      return problem("controller.modular.filter_rate_rad_s", "the identifier's filter rate must be positive and finite");
+    if (!(m.prior_sd >= 0.0) || !std::isfinite(m.prior_sd))
+      return problem("controller.modular.prior_sd", "the prior's standard deviation must be >= 0 and finite");
+    if (!(m.drift_per_s >= 0.0) || !std::isfinite(m.drift_per_s))
+      return problem("controller.modular.drift_per_s", "the parameters' drift intensity must be >= 0 and finite");
+    if (!(m.equation_sd_factor > 0.0) || !std::isfinite(m.equation_sd_factor))
+      return problem("controller.modular.equation_sd_factor", "the equation error factor must be positive and finite");
+    if (!(m.box >= 1.0) || !std::isfinite(m.box))
+      return problem("controller.modular.box", "the estimates' box factor must be >= 1 and finite");
+    if (m.state_filter && !std::all_of(s.robust.process_noise.begin(), s.robust.process_noise.end(),
+                                       [](double v) { return v >= 0.0 && std::isfinite(v); }))
+      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
+    if (!(m.saturation_margin >= 0.0) || !(m.saturation_margin < 1.0))
+      return problem("controller.modular.saturation_margin", "the saturation margin must be from 0 to below 1");
+    if (!s.sampling.sampled())
+      return problem("controller.design",
+                     "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
+  }
+  if (!(s.spool_command_limit_m >= 0.0) || !std::isfinite(s.spool_command_limit_m))
+    return problem("controller.spool_command_limit_m", "spool command limit must be >= 0 and finite (0 = none)");
+  const std::pair<double, const char*> plant_effects[] = {
+      {s.spool_stroke_limit_m, "spool_stroke_limit_m"},
+      {s.viscous_friction_n_s_per_m, "viscous_friction_n_s_per_m"},
+      {s.coulomb_friction_n, "coulomb_friction_n"}};
+  for (const auto& [value, name] : plant_effects)
+    if (!(value >= 0.0) || !std::isfinite(value))
+      return problem(std::string("plant.") + name, std::string(name) + " must be >= 0 and finite (0 = none)");
+  const EhssSampling& sampling = s.sampling;
+  if (!(sampling.sample_rate_hz >= 0.0) || !std::isfinite(sampling.sample_rate_hz))
+    return problem("sampling.sample_rate_hz", "sample rate must be >= 0 and finite (0 = continuous)");
+  if (sampling.delay_samples < 0 || sampling.delay_samples > kMaxDelaySamples)
+    return problem("sampling.delay_samples", "must be an integer from 0 to " + std::to_string(kMaxDelaySamples) +
+                                                 " (samples), got " + std::to_string(sampling.delay_samples));
+  if (sampling.seed > kMaxSeed)
+    return problem("sampling.seed", "must be an integer from 0 to " + std::to_string(kMaxSeed) + " (2^63 - 1), got " +
+                                        std::to_string(sampling.seed));
+  if (!sampling.sampled() && sampling.delay_samples > 0)
+    return problem("sampling.delay_samples", "a delay needs a sample rate");
+  if (!sampling.sampled() && sampling.noise)
+    return problem("sampling.noise",
+                   "measurement noise needs a sample rate (the continuous controller reads the exact state)");
+  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+  if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
+    return problem("modes_interval_s", "modes interval must be >= 0 and finite");
+  if (s.modes_interval_s > 0.0 && ((sampling.sampled() && !modular) || s.controller_kind == EhssControllerKind::pid))
+    return problem("modes_interval_s",
+                   "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
+                   "tuning-function controller (or the modular design, whose sampled law it linearizes)");
+  if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
+    return problem("sampling.noise_scale", "noise scale must be >= 0 and finite");
+  for (double channel : sampling.noise_channel_scale)
+    if (!(channel >= 0.0) || !std::isfinite(channel))
+      return problem("sampling.noise_channel_scale", "noise channel scales must be >= 0 and finite");
+  if (const auto sensors = sensors_problem(s)) return problem("sampling.sensors", *sensors);
+  if (!(sampling.position_resolution_m >= 0.0) || !std::isfinite(sampling.position_resolution_m))
+    return problem("sampling.position_resolution_m", "the position sensor's resolution must be >= 0 and finite (0 = none)");
+  if (s.estimates == EhssEstimates::truth && !modular)
+    return problem("controller.estimates",
+                   "the oracle (estimates = true) is a baseline of the modular design: set design = modular");
+  try {
+    s.simulation.validate();
+  } catch (const std::invalid_argument& e) {
+    // SimulationOptions names the duration only when the duration alone is wrong.
+    const std::string message = e.what();
+    return problem(message.rfind("duration must be", 0) == 0 ? "simulation.duration_s" : "simulation.output_step_s",
+                   message);
+  }
+  if (sampling.sampled() && 1.0 / sampling.sample_rate_hz > s.simulation.duration_s)
+    return problem("sampling.sample_rate_hz", "the sample period must not exceed the duration");
+  try {
+    detail::validate(s.simulation.cvode, 0.0);
+  } catch (const std::invalid_argument& e) {
+    // "CvodeOptions::<member> must be ...": the member is the file's key.
+    const std::string message = e.what();
+    const std::size_t begin = message.find("::"), end = message.find(' ');
+    const std::string member = begin != std::string::npos && end > begin + 2
+                                   ? message.substr(begin + 2, end - begin - 2)
+                                   : std::string("cvode");
+    return problem("simulation.cvode." + member, message);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+PidGains PidGains::tuned_for(const ehss::PhysicalParameters& nominal) {
+  const double velocity_gain = nominal.flow_gain_m2_per_s_sqrt_pa *
+                               std::sqrt(nominal.supply_pressure_pa) / nominal.ram_area_m2;
+  const double crossover_rad_s = 60.0;
+  PidGains gains;
+  gains.kp_m_per_m = crossover_rad_s / velocity_gain;
+  gains.ki_m_per_m_s = gains.kp_m_per_m * crossover_rad_s / 10.0;
+  gains.kd_m_s_per_m = 0.0;
+  gains.spool_limit_m = 5e-3;
+  return gains;
+}
+
+const std::array<const char*, 5>& ehss_sensor_names() {
+  static const std::array<const char*, 5> names{"x_L", "v_L", "P_L", "x_v", "v_v"};
+  return names;
+}
+
+std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors) {
+  std::vector<std::string> columns{"u_computed"};
+  for (int i = 0; i < 5; ++i)
+    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + "_meas");
+  return columns;
+}
+
+std::vector<std::string> ehss_modular_columns() {
+  return {"theta1_sd", "theta2_sd", "theta3_sd", "theta4_sd", "theta5_sd", "theta6_sd",
+          "b2_sd", "b3_sd", "b5_sd", "b5_hat"};
+}
+
+ehss::PhysicalState default_sensor_noise(const ehss::PhysicalParameters& nominal) {
+  return ehss::PhysicalState(1e-6, 1e-3, 1e-3 * nominal.supply_pressure_pa, 1e-6, 1e-3);
+}
+
+std::vector<std::string> ehss_pid_trace_columns() {
+  return {"t", "y_r", "x_L", "v_L", "P_L", "x_v", "v_v", "u", "e", "e_integral"};
+}
+
+EhssScenario EhssScenario::defaults(EhssCase reference_case) { return make_defaults(reference_case); }
+
+std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario) {
+  return first_problem(scenario);
+}
+
+std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenario, long long max_samples) {
+  const double duration_s = scenario.simulation.duration_s, rate_hz = scenario.sampling.sample_rate_hz;
+  if (!scenario.sampling.sampled() || !(duration_s > 0.0) || !std::isfinite(duration_s) || !std::isfinite(rate_hz))
+    return std::nullopt;
+  // t = 0 and every sample until the end, computed in double: the count may not fit an integer.
+  const double samples = std::floor(duration_s * rate_hz) + 1.0;
+  if (samples <= static_cast<double>(max_samples)) return std::nullopt;
+  char text[300];
+  std::snprintf(text, sizeof text,
+                "a duration of %g s at a sample rate of %g Hz would take %.4g samples, more than the limit of %lld: "
+                "lower the sample rate, shorten the duration or raise the limit",
+                duration_s, rate_hz, samples, max_samples);
+  return std::string(text);
+}
+
+std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows) {
+  const SimulationOptions& simulation = scenario.simulation;
+  const auto positive_finite = [](double value) { return value > 0.0 && std::isfinite(value); };
+  if (!positive_finite(simulation.duration_s) || !positive_finite(simulation.output_step_s)) return std::nullopt;
+  // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
+  const double rows = simulation.interval_count() + 1.0;
+  if (rows <= static_cast<double>(max_rows)) return std::nullopt;
+  char text[300];
+  std::snprintf(text, sizeof text,
+                "a duration of %g s at an output step of %g s would write %.4g rows, more than the limit of %lld: "
+                "lengthen the output step, shorten the duration or raise the limit",
+                simulation.duration_s, simulation.output_step_s, rows, max_rows);
+  return std::string(text);
+}
+
+std::vector<std::string> ehss_trace_columns() {
+  return {"t",  "y_r", "x_L", "v_L", "P_L", "x_v", "v_v", "u", "e", "z1", "z2", "z3", "z4", "z5",
+          "V",  "Q",   "theta1_hat", "theta2_hat", "theta3_hat", "theta4_hat", "theta5_hat",
+          "theta6_hat", "b2_hat", "b3_hat", "rho2_hat", "rho3_hat", "rho5_hat"};
+}
+
+}  // namespace backstep::sim
