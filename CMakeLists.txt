@@ -115,8 +115,6 @@ if(BACKSTEP_BUILD_PYTHON)
   if(NOT TARGET backstep_sim)
     message(FATAL_ERROR "backstep: the Python module needs SUNDIALS (CVODE); install libsundials-dev")
   endif()
-  # The scenario library is linked into a shared module.
-  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 endif()
 if(TARGET backstep_sim AND (BACKSTEP_BUILD_APPS OR BACKSTEP_BUILD_TESTS OR BACKSTEP_BUILD_BENCHMARKS OR BACKSTEP_BUILD_PYTHON))
   add_subdirectory(src)

@@ -11,6 +11,9 @@ set(backstep_ehss_runner_sources ${backstep_ehss_runner_sources} PARENT_SCOPE)
 add_library(backstep_ehss_simulation STATIC ${backstep_ehss_runner_sources} scenarios/ehss_study.cpp
   scenarios/example_266.cpp scenarios/ehss_options.cpp scenarios/ehss_identification.cpp)
 add_library(backstep::ehss_simulation ALIAS backstep_ehss_simulation)
+# Position-independent whether or not this build has the Python module, which links it into a
+# shared object: one build of the library serves both (scripts/test.sh).
+set_target_properties(backstep_ehss_simulation PROPERTIES POSITION_INDEPENDENT_CODE ON)
 find_package(Threads REQUIRED)
 target_link_libraries(backstep_ehss_simulation PUBLIC backstep::sim Threads::Threads PRIVATE backstep_warnings)
 
