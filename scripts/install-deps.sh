@@ -43,7 +43,7 @@ for module in "${python_packages[@]}"; do
 done
 
 # The Python package (pip install --no-build-isolation . in scripts/test.sh: these are its build
-# requirements, so the extension is built once, in build-python/) and its tests: import name,
+# requirements; the extension is built in build/ by scripts/build.sh) and its tests: import name,
 # then what pip installs.
 python_build_packages=("pybind11 pybind11>=2.12" "scikit_build_core scikit-build-core>=0.10"
                        "distributed dask[distributed]" "pyarrow pyarrow" "pandas pandas" "pytest pytest")
