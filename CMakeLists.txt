@@ -50,7 +50,7 @@ if(SUNDIALS_FOUND)
   set_target_properties(backstep_sim PROPERTIES EXPORT_NAME sim)
   # SUNDIALS 7 exports SUNDIALS::cvode; Debian's 6.4 only SUNDIALS::cvode_shared / _static.
   set(backstep_sundials_targets)
-  foreach(component cvode nvecserial sunmatrixdense sunlinsoldense)
+  foreach(component cvode arkode nvecserial sunmatrixdense sunlinsoldense)
     if(TARGET SUNDIALS::${component})
       list(APPEND backstep_sundials_targets SUNDIALS::${component})
     elseif(TARGET SUNDIALS::${component}_shared)

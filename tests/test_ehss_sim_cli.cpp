@@ -622,6 +622,26 @@ TEST_F(EhssSimCli, SensorsFlagChoosesTheMeasuredColumnsAndRefusesBadListsNamingT
   EXPECT_NE(oracle.err.find("--estimates"), std::string::npos) << oracle.err;
 }
 
+TEST_F(EhssSimCli, IntegratorFlagChoosesWhatIntegratesBetweenSamplesAndRefusesOthersNamingTheFlag) {
+  const std::string sampled = "--case sine --duration 0.02 --gamma 0 --sample-rate 5000 ";
+  const Result arkode = run(sampled + "--out arkode.csv", folder_);
+  ASSERT_EQ(arkode.exit_code, 0) << arkode.err;
+  EXPECT_NE(arkode.err.find("ARKODE: "), std::string::npos) << arkode.err;  // the default
+  const Result cvode = run(sampled + "--integrator cvode --out cvode.csv", folder_);
+  ASSERT_EQ(cvode.exit_code, 0) << cvode.err;
+  EXPECT_NE(cvode.err.find("CVODE: "), std::string::npos) << cvode.err;
+  EXPECT_NE(read_file(folder_ / "arkode.csv"), read_file(folder_ / "cvode.csv"));
+  const Result continuous = run("--duration 0.02 --integrator arkode --out continuous.csv", folder_);
+  ASSERT_EQ(continuous.exit_code, 0) << continuous.err;
+  EXPECT_NE(continuous.err.find("CVODE: "), std::string::npos) << continuous.err;  // continuous: CVODE
+  for (const char* bad : {"rk4", "", "ARKODE"}) {
+    const Result r = run(sampled + "--integrator '" + bad + "' --out bad.csv", folder_);
+    EXPECT_EQ(r.exit_code, 2) << bad;
+    EXPECT_NE(r.err.find("--integrator"), std::string::npos) << bad << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(folder_ / "bad.csv")) << bad;
+  }
+}
+
 // Commissioning from a log: a simulated rig's own measurements (the trace's *_meas columns at
 // the sample rate) identify its b3 and b5 within 3σ of the values the model defines for it. b2 is
 // biased by the loop that recorded the log, which feeds the pressure sensor's noise back into the

@@ -21,6 +21,8 @@
 
 namespace {
 
+using backstep::sim::ArkodeMethod;
+using backstep::sim::PieceIntegrator;
 using backstep::sim::MeasurementModel;
 using backstep::sim::SampledDataOptions;
 using backstep::sim::SimulationOptions;
@@ -78,10 +80,32 @@ std::vector<Row> run_loop(Loop& loop, const Vector2& x0, const SimulationOptions
 Matrix2 zoh_a(double h) { return (Matrix2() << 1.0, h, 0.0, 1.0).finished(); }
 Vector2 zoh_b(double h) { return Vector2(0.5 * h * h, h); }
 
-TEST(SampledDataLoop, DoubleIntegratorMatchesTheExactZeroOrderHoldDiscretization) {
+// Every integrator of the pieces: ARKODE's explicit and implicit Runge–Kutta methods, CVODE.
+struct Pieces {
+  const char* name;
+  PieceIntegrator integrator;
+  ArkodeMethod method;
+};
+class EveryPieceIntegrator : public ::testing::TestWithParam<Pieces> {
+ protected:
+  SampledDataOptions sampling(double h) const {
+    SampledDataOptions options;
+    options.sample_period_s = h;
+    options.integrator = GetParam().integrator;
+    options.arkode_method = GetParam().method;
+    return options;
+  }
+};
+INSTANTIATE_TEST_SUITE_P(
+    SampledDataLoop, EveryPieceIntegrator,
+    ::testing::Values(Pieces{"ArkodeExplicit", PieceIntegrator::arkode, ArkodeMethod::explicit_runge_kutta},
+                      Pieces{"ArkodeImplicit", PieceIntegrator::arkode, ArkodeMethod::implicit_runge_kutta},
+                      Pieces{"Cvode", PieceIntegrator::cvode, ArkodeMethod::explicit_runge_kutta}),
+    [](const ::testing::TestParamInfo<Pieces>& info) { return std::string(info.param.name); });
+
+TEST_P(EveryPieceIntegrator, DoubleIntegratorMatchesTheExactZeroOrderHoldDiscretization) {
   const double h = 0.05;
-  SampledDataOptions sampling;
-  sampling.sample_period_s = h;
+  const SampledDataOptions sampling = this->sampling(h);
   auto loop = make_sampled_loop(LinearFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(), sampling);
   const Vector2 x0(1.0, -0.5);
   const std::vector<Row> rows = run_loop(loop, x0, tight_options(2.0, h));
@@ -96,10 +120,9 @@ TEST(SampledDataLoop, DoubleIntegratorMatchesTheExactZeroOrderHoldDiscretization
   }
 }
 
-TEST(SampledDataLoop, OutputsBetweenSamplesFollowTheHeldCommand) {
+TEST_P(EveryPieceIntegrator, OutputsBetweenSamplesFollowTheHeldCommand) {
   const double h = 0.1;
-  SampledDataOptions sampling;
-  sampling.sample_period_s = h;
+  const SampledDataOptions sampling = this->sampling(h);
   auto loop = make_sampled_loop(LinearFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(), sampling);
   const Vector2 x0(1.0, 0.0);
   const std::vector<Row> rows = run_loop(loop, x0, tight_options(1.0, 0.025));
@@ -210,6 +233,14 @@ TEST(SampledDataLoop, InvalidOptionsAreRefusedByName) {
   sampling.command_limit = 1.0;
   sampling.initial_command = 2.0;
   EXPECT_THROW(sampling.validate(), std::invalid_argument);
+  sampling.initial_command = 0.0;
+  sampling.arkode_order = 6;
+  try {
+    sampling.validate();
+    ADD_FAILURE() << "ARKODE order 6 was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("ARKODE order"), std::string::npos) << error.what();
+  }
 }
 
 TEST(MeasurementModel, SameSeedSameNoiseOtherSeedOtherNoiseAndSigmaAsSpecified) {

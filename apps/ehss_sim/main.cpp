@@ -333,6 +333,7 @@ struct Options {
   std::string design = "thesis";
   std::string sensors = "x_L,P_L,x_v";
   double position_resolution_m = 1e-6;
+  std::string integrator = "arkode";
   std::string estimates = "identified";
   std::string scenario_path;
   bool print_scenario = false;
@@ -582,10 +583,10 @@ int run_command_line(int argc, char** argv) {
       ->check(kText)->check(CLI::IsMember({"real", "matched"}))->capture_default_str();
   app.add_option("--controller", o.controller, "closed-form (generated, fast) or dual (generic dual-number core)")
       ->check(kText)->check(CLI::IsMember({"closed-form", "dual"}))->capture_default_str();
-  app.add_option("--rtol", o.relative_tolerance, "CVODE relative tolerance")->transform(kPositive)->capture_default_str();
-  app.add_option("--atol", o.absolute_tolerance, "CVODE absolute tolerance (per-unit states)")->transform(kPositive)->capture_default_str();
+  app.add_option("--rtol", o.relative_tolerance, "Relative tolerance of the integrators (CVODE; ARKODE between samples)")->transform(kPositive)->capture_default_str();
+  app.add_option("--atol", o.absolute_tolerance, "Absolute tolerance of the integrators (per-unit states)")->transform(kPositive)->capture_default_str();
   app.add_option("--output-step", o.output_step_s, "Output grid step in s")->transform(kPositive)->capture_default_str();
-  app.add_option("--max-steps", o.max_steps, "CVODE step limit between two output times")
+  app.add_option("--max-steps", o.max_steps, "Integrator step limit between two output times")
       ->transform(integer_in(1, LONG_MAX))->capture_default_str();
   app.add_option("--max-rows", o.max_rows, "Refuse a run that would write more rows (~430 bytes each)")
       ->transform(integer_in(1, kMaxRowsLimit))->capture_default_str();
@@ -627,6 +628,10 @@ int run_command_line(int argc, char** argv) {
   app.add_option("--position-resolution", o.position_resolution_m,
                  "Resolution of the position sensor in m (an encoder's count; 0 = none), sampled runs")
       ->transform(kNonNegative)->capture_default_str();
+  app.add_option("--integrator", o.integrator,
+                 "What integrates the rig between two samples (sampled runs): arkode (ARKODE's one-step "
+                 "explicit Runge-Kutta method) or cvode (CVODE's BDF, restarted at every sample)")
+      ->check(kText)->check(CLI::IsMember({"arkode", "cvode"}))->capture_default_str();
   app.add_option("--estimates", o.estimates,
                  "The modular design's parameters: identified (its identifier), or true (the oracle baseline: "
                  "the law reads the rig's true parameters, nothing adapts)")
@@ -726,6 +731,9 @@ int run_command_line(int argc, char** argv) {
     if (given("--spool-limit")) scenario.spool_command_limit_m = o.spool_limit_m;
     if (given("--sensors")) scenario.sampling.sensors = backstep::sim::parse_ehss_sensors(o.sensors);
     if (given("--position-resolution")) scenario.sampling.position_resolution_m = o.position_resolution_m;
+    if (given("--integrator"))
+      scenario.sampling.integrator = o.integrator == "cvode" ? backstep::sim::PieceIntegrator::cvode
+                                                             : backstep::sim::PieceIntegrator::arkode;
     if (given("--estimates"))
       scenario.estimates = o.estimates == "true" ? backstep::sim::EhssEstimates::truth
                                                  : backstep::sim::EhssEstimates::identified;
@@ -824,14 +832,16 @@ int run_command_line(int argc, char** argv) {
       : scenario.design == backstep::sim::EhssDesign::modular           ? "modular design (dual-number core)"
       : scenario.controller_path == ControllerPath::dual_numbers        ? "dual controller"
                                                                         : "closed-form controller";
+  const bool arkode = scenario.sampling.sampled() &&
+                      scenario.sampling.integrator == backstep::sim::PieceIntegrator::arkode;
   std::fprintf(stderr,
                "ehss_sim: %s case, %s plant, %s: %ld rows -> %s\n"
                "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
-               "  CVODE: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
+               "  %s: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
                case_name.c_str(), scenario.plant == EhssPlantKind::real ? "real" : "matched",
                controller_label.c_str(), result.rows,
                ehss_sim::printable(o.out).c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
-               result.peak_abs_u_m, stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
+               result.peak_abs_u_m, arkode ? "ARKODE" : "CVODE", stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
                result.wall_time_s);
   if (!result.estimates.empty()) {
     std::fputs("  estimates at the end (per unit): value ± σ [the rig's value]\n", stderr);

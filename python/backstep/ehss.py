@@ -177,6 +177,7 @@ def simulate(
     sensors: Union[Sequence[str], str] = "x_L,P_L,x_v",
     position_resolution: float = 1e-6,
     estimates: str = "identified",
+    integrator: str = "arkode",
     as_frame: bool = False,
 ) -> SimulationResult:
     """Simulate the EHSS closed loop, as ``ehss_sim`` does with the same options.
@@ -205,6 +206,7 @@ def simulate(
         "x_L,P_L,x_v"), or "all"  [--sensors]
       position_resolution: resolution of the position sensor, m; 0: none  [--position-resolution]
       estimates: the modular design's parameters, "identified" or "true" (the oracle)  [--estimates]
+      integrator: between samples, "arkode" (one-step Runge-Kutta) or "cvode" (BDF)  [--integrator]
       as_frame: the trace (and modes) as pandas DataFrames instead of dicts of arrays
 
     Raises InvalidArgument (a ValueError) naming the argument where ``ehss_sim`` exits 2, and
@@ -241,6 +243,7 @@ def simulate(
         raise InvalidArgument("sensors", f"sensors: must be names or a comma-separated text, got {sensors!r}")
     options.position_resolution = _real("position_resolution", position_resolution)
     options.estimates = _choice("estimates", estimates, ("identified", "true"))
+    options.integrator = _choice("integrator", integrator, ("arkode", "cvode"))
     if as_frame:
         _pandas()  # before the run, not after it
     out = _run_interruptibly(options)

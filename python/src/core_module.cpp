@@ -295,6 +295,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("design", &EhssRunOptions::design)
       .def_readwrite("sensors", &EhssRunOptions::sensors)
       .def_readwrite("position_resolution", &EhssRunOptions::position_resolution_m)
+      .def_readwrite("integrator", &EhssRunOptions::integrator)
       .def_readwrite("estimates", &EhssRunOptions::estimates);
 
   py::class_<StopToken>(m, "StopToken", "Stops a running simulate() at its next row")

@@ -38,12 +38,14 @@ PARITY_CASES = [
       "position_resolution": 0.0}),
     (["--duration", "0.3", "--design", "modular", "--sample-rate", "5000", "--noise", "on", "--estimates", "true"],
      {"duration": 0.3, "design": "modular", "sample_rate": 5000, "noise": True, "estimates": "true"}),
+    (["--duration", "0.3", "--design", "modular", "--sample-rate", "5000", "--noise", "on", "--integrator", "cvode"],
+     {"duration": 0.3, "design": "modular", "sample_rate": 5000, "noise": True, "integrator": "cvode"}),
 ]
 
 
 @pytest.mark.parametrize("arguments, kwargs", PARITY_CASES,
                          ids=["step", "sine", "sampled-robust-sine", "sampled-modular-sine", "every-sensor",
-                              "oracle"])
+                              "oracle", "cvode-between-samples"])
 def test_the_trace_equals_the_cli_csv_to_its_precision(ehss_sim, tmp_path, arguments, kwargs):
     status, err = ehss_sim([*arguments, "--out", "trace.csv"], tmp_path)
     assert status == 0, err
@@ -55,7 +57,8 @@ def test_the_trace_equals_the_cli_csv_to_its_precision(ehss_sim, tmp_path, argum
         assert np.array_equal(rounded_like_the_csv(result.trace[name]), data[:, i]), name
     # The metrics ehss_sim prints (%.3e) are the Python ones.
     assert f"max|e| = {result.metrics['max_abs_error_m']:.3e} m" in err
-    assert f"CVODE: {result.statistics['steps']} steps" in err
+    integrator = "ARKODE" if kwargs.get("sample_rate") and kwargs.get("integrator") != "cvode" else "CVODE"
+    assert f"{integrator}: {result.statistics['steps']} steps" in err
 
 
 def test_the_result_carries_metrics_statistics_and_typed_columns():

@@ -87,6 +87,7 @@ const char* ehss_option_for_field(const std::string& field) {
       {"sampling.seed", "seed"},
       {"sampling.sensors", "sensors"},
       {"sampling.position_resolution_m", "position-resolution"},
+      {"sampling.integrator", "integrator"},
       {"controller.estimates", "estimates"},
       {"simulation.duration_s", "duration"},
       {"simulation.output_step_s", "output-step"},
@@ -112,6 +113,7 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   check_finite("gamma", o.gamma);  // its range is the scenario's (find_ehss_scenario_problem)
   check_member("plant", o.plant, {"real", "matched"});
   check_member("controller", o.controller, {"closed-form", "dual"});
+  check_member("integrator", o.integrator, {"arkode", "cvode"});
   check_positive("rtol", o.relative_tolerance);
   check_positive("atol", o.absolute_tolerance);
   check_positive("output-step", o.output_step_s);
@@ -154,6 +156,7 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   if (o.modes) scenario.modes_interval_s = kModesInterval_s;
   scenario.sampling.sensors = sensors;
   scenario.sampling.position_resolution_m = o.position_resolution_m;
+  scenario.sampling.integrator = o.integrator == "cvode" ? PieceIntegrator::cvode : PieceIntegrator::arkode;
   scenario.estimates = o.estimates == "true" ? EhssEstimates::truth : EhssEstimates::identified;
 
   // Then how they combine, by the rules ehss_sim applies in the same order.

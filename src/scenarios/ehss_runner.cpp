@@ -61,6 +61,7 @@ sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const Contro
   sim::SampledDataOptions options;
   options.sample_period_s = 1.0 / s.sampling.sample_rate_hz;
   options.delay_samples = s.sampling.delay_samples;
+  options.integrator = s.sampling.integrator;
   options.command_limit = loop_command_limit_m(s) / model.scaling().spool_m;
   return options;
 }

@@ -172,6 +172,9 @@ std::vector<Key> keys_of(EhssScenario& s) {
                   "estimates the rest", Selection{&ehss_sensor_names(), &s.sampling.sensors}});
   keys.push_back({"sampling.position_resolution_m", "resolution of the position sensor (m; 0 = none)",
                   &s.sampling.position_resolution_m});
+  keys.push_back({"sampling.integrator",
+                  "arkode (one-step explicit Runge-Kutta) or cvode (BDF) between samples; tolerances: simulation.cvode",
+                  choice(s.sampling.integrator, {"arkode", "cvode"})});
 
   SimulationOptions& o = s.simulation;
   keys.push_back({"simulation.duration_s", "simulated time (s)", &o.duration_s});
@@ -204,7 +207,7 @@ const char* section_comment(const std::string& section) {
   if (section == "controller.pid") return "The PID baseline (used when kind = \"pid\").";
   if (section == "sampling") return "The controller as it runs on a DSP, or as an ODE.";
   if (section == "simulation") return "The run: simulated time and output grid.";
-  if (section == "simulation.cvode") return "The integrator: CVODE (BDF) settings.";
+  if (section == "simulation.cvode") return "The integrators: CVODE (BDF) settings; between samples ARKODE uses the tolerances and step limits.";
   return "";
 }
 

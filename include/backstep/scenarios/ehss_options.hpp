@@ -38,6 +38,7 @@ struct EhssRunOptions {
   std::string design = "thesis";           ///< "thesis", "robust" or "modular"
   std::string sensors = "x_L,P_L,x_v";     ///< the states a sampled controller reads, or "all"
   double position_resolution_m = 1e-6;     ///< position sensor resolution (m); 0: none
+  std::string integrator = "arkode";       ///< between samples: "arkode" or "cvode"
   std::string estimates = "identified";    ///< "identified" or "true" (the modular design's oracle)
 };
 

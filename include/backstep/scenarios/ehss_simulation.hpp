@@ -11,6 +11,7 @@
 
 #include "backstep/ehss/parameters.hpp"
 #include "backstep/ehss/plant.hpp"
+#include "backstep/sim/sampled_loop.hpp"
 #include "backstep/sim/simulate.hpp"
 #include "backstep/sim/trace.hpp"
 
@@ -61,6 +62,9 @@ struct EhssSampling {
   /// Resolution of the position sensor (m; an encoder's count), 0 = none. Applied with or
   /// without noise.
   double position_resolution_m = 1e-6;
+  /// What integrates the rig between samples: ARKODE's explicit Runge–Kutta method, or CVODE's
+  /// BDF (continuous runs always use CVODE). The tolerances are simulation.cvode's either way.
+  sim::PieceIntegrator integrator = sim::PieceIntegrator::arkode;
   bool sampled() const { return sample_rate_hz > 0.0; }  ///< a sample rate is set
 };
 

@@ -57,22 +57,13 @@
 #include <Eigen/Core>
 #include <Eigen/LU>
 
-#include <sundials/sundials_config.h>
-#include <sundials/sundials_types.h>
+#include "backstep/sim/sundials_support.hpp"
 
 #include <cvode/cvode.h>
 #include <cvode/cvode_ls.h>
 #include <nvector/nvector_serial.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
-
-#if SUNDIALS_VERSION_MAJOR < 6
-#error "backstep::sim::CvodeIntegrator requires SUNDIALS 6.0 or newer (SUNContext API)"
-#endif
-
-static_assert(std::is_same_v<sunrealtype, double>,
-              "CvodeIntegrator maps CVODE data onto Eigen double vectors: "
-              "SUNDIALS must be built with double precision");
 
 namespace backstep::sim {
 
@@ -96,57 +87,17 @@ struct CvodeOptions {
   double stop_time = std::numeric_limits<double>::infinity();
 };
 
-/// CVODE's own counters, summed over restarts.
-struct CvodeStatistics {
-  long steps = 0;
-  long rhs_evaluations = 0;               // by the integrator (CVodeGetNumRhsEvals)
-  long rhs_evaluations_for_jacobian = 0;  // by difference-quotient Jacobians (CVodeGetNumLinRhsEvals)
-  long jacobian_evaluations = 0;          // exact or difference-quotient
-  long linear_solver_setups = 0;
-  long error_test_failures = 0;
-  long nonlinear_iterations = 0;
-  long nonlinear_convergence_failures = 0;
-  double last_step_size = 0.0;
-  double current_time = 0.0;  // CVODE's internal time: may be ahead of the last output
-  int last_order = 0;
-  long restarts = 0;  // calls of CvodeIntegrator::restart
+/// CVODE's counters, summed over restarts.
+using CvodeStatistics = IntegratorStatistics;
 
-  /// Every rhs call: the integrator's and the difference quotients'.
-  long total_rhs_calls() const { return rhs_evaluations + rhs_evaluations_for_jacobian; }
-};
-
-// A SUNDIALS call failed. time() is the time CVODE had reached (t0 for
-// failures during construction); flag() is the SUNDIALS return flag.
-class CvodeError : public std::runtime_error {
+// A CVODE call failed. time() is the time CVODE had reached (t0 for failures during
+// construction); flag() is the SUNDIALS return flag.
+class CvodeError : public SundialsError {
  public:
-  CvodeError(const std::string& message, double time, int flag)
-      : std::runtime_error(message), time_(time), flag_(flag) {}
-
-  double time() const noexcept { return time_; }
-  int flag() const noexcept { return flag_; }
-
- private:
-  double time_;
-  int flag_;
+  using SundialsError::SundialsError;
 };
-
-// Tag for "no Jacobian callback": CVODE uses difference quotients.
-struct NoJacobian {};
 
 namespace detail {
-
-// Return values of CVODE callbacks.
-inline constexpr int kCallbackSuccess = 0;
-inline constexpr int kCallbackRecoverable = 1;    // CVODE retries with a smaller step
-inline constexpr int kCallbackUnrecoverable = -1;  // CVODE stops
-
-using FlagNamer = char* (*)(long int);
-
-// CVODE returns a malloc'ed copy of the flag name that the caller must free.
-inline std::string flag_name(FlagNamer namer, int flag) {
-  const std::unique_ptr<char, decltype(&std::free)> name(namer(flag), &std::free);
-  return name ? std::string(name.get()) : std::string("unknown flag");
-}
 
 inline const char* describe_cvode_flag(int flag) {
   switch (flag) {
@@ -172,98 +123,15 @@ inline const char* describe_cvode_flag(int flag) {
   }
 }
 
-inline std::string format_time(double t) {
-  std::ostringstream out;
-  out.precision(12);
-  out << t;
-  return out.str();
-}
-
 inline void append_cvode_message(std::ostringstream& out, const std::string& cvode_message) {
   if (!cvode_message.empty()) out << ". CVODE says: \"" << cvode_message << '"';
 }
 
-// Owners of SUNDIALS objects. Destruction cannot report failure, so the
-// destroy functions' return codes are deliberately ignored here.
-struct ContextDeleter {
-  void operator()(SUNContext context) const noexcept { SUNContext_Free(&context); }
-};
-struct VectorDeleter {
-  void operator()(N_Vector vector) const noexcept { N_VDestroy(vector); }
-};
-struct MatrixDeleter {
-  void operator()(SUNMatrix matrix) const noexcept { SUNMatDestroy(matrix); }
-};
-struct LinearSolverDeleter {
-  void operator()(SUNLinearSolver solver) const noexcept { (void)SUNLinSolFree(solver); }
-};
 struct CvodeMemoryDeleter {
   void operator()(void* cvode_memory) const noexcept { CVodeFree(&cvode_memory); }
 };
 
-// A SUNLinearSolver (direct, custom) that factors CVODE's dense N×N Newton matrix with Eigen's
-// fixed-size partial-pivoting LU: no allocation after construction, loops of known length.
-// The ops' signatures are those of SUNDIALS 6 and 7 alike (SUNErrCode is an int in 7).
-// Success is 0 in SUNDIALS 6 (SUNLS_SUCCESS) and 7 (SUN_SUCCESS); a singular factor is a
-// positive, recoverable code.
-inline constexpr int kLinearSolverSuccess = 0;
-#ifdef SUNLS_LUFACT_FAIL
-inline constexpr int kLinearSolverSingular = SUNLS_LUFACT_FAIL;
-#else
-inline constexpr int kLinearSolverSingular = 1;
-#endif
-
-template <int N>
-struct FixedSizeLu {
-  using Matrix = Eigen::Matrix<double, N, N>;
-  using Vector = Eigen::Matrix<double, N, 1>;
-  Eigen::PartialPivLU<Matrix> lu{Matrix::Identity()};
-
-  static FixedSizeLu& of(SUNLinearSolver solver) { return *static_cast<FixedSizeLu*>(solver->content); }
-  static SUNLinearSolver_Type type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
-  static SUNLinearSolver_ID id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
-  static int setup(SUNLinearSolver solver, SUNMatrix matrix) {
-    FixedSizeLu& self = of(solver);
-    self.lu.compute(Eigen::Map<const Matrix>(SUNDenseMatrix_Data(matrix)));
-    // A zero pivot: singular Newton matrix. Positive = recoverable (CVODE cuts the step),
-    // as SUNLinSol_Dense reports it.
-    const bool singular = !(self.lu.matrixLU().diagonal().cwiseAbs().minCoeff() > 0.0);
-    return singular ? kLinearSolverSingular : kLinearSolverSuccess;
-  }
-  static int solve(SUNLinearSolver solver, SUNMatrix, N_Vector x, N_Vector b, sunrealtype) {
-    Eigen::Map<Vector>(N_VGetArrayPointer(x)) =
-        of(solver).lu.solve(Eigen::Map<const Vector>(N_VGetArrayPointer(b)));
-    return kLinearSolverSuccess;
-  }
-  static int free(SUNLinearSolver solver) {
-    if (solver == nullptr) return kLinearSolverSuccess;
-    delete static_cast<FixedSizeLu*>(solver->content);
-    solver->content = nullptr;
-    SUNLinSolFreeEmpty(solver);
-    return kLinearSolverSuccess;
-  }
-  static SUNLinearSolver create(SUNContext context) {
-    SUNLinearSolver solver = SUNLinSolNewEmpty(context);
-    if (solver == nullptr) return nullptr;
-    solver->content = new FixedSizeLu();
-    solver->ops->gettype = &FixedSizeLu::type;
-    solver->ops->getid = &FixedSizeLu::id;
-    solver->ops->setup = &FixedSizeLu::setup;
-    solver->ops->solve = &FixedSizeLu::solve;
-    solver->ops->free = &FixedSizeLu::free;
-    return solver;
-  }
-};
-
-using ContextHandle = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
-using VectorHandle = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter>;
-using MatrixHandle = std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter>;
-using LinearSolverHandle =
-    std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, LinearSolverDeleter>;
 using CvodeMemoryHandle = std::unique_ptr<void, CvodeMemoryDeleter>;
-
-inline bool is_positive_finite(double value) { return std::isfinite(value) && value > 0.0; }
-inline bool is_nonnegative_finite(double value) { return std::isfinite(value) && value >= 0.0; }
 
 [[noreturn]] inline void throw_invalid_option(const char* name, const char* requirement,
                                               double value) {

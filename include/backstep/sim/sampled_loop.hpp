@@ -1,9 +1,10 @@
 // A plant under a sampled-data controller: at t_k = k·h the controller reads a measurement of
 // the state and computes a command, which a zero-order hold applies from t_{k+d} (d samples of
-// computation delay) to the next change, limited to ±command_limit. Between samples CVODE
-// integrates the plant with the held command, restarted at every sample, where the right-hand
-// side jumps. Q = ∫ Σ c_i z_i² dt, from the true state, is summed by the trapezoidal rule over
-// each sample interval (the integrand jumps with the estimates at the samples) when the
+// computation delay) to the next change, limited to ±command_limit. Between samples a one-step
+// Runge–Kutta method (ARKODE) integrates the plant with the held command, restarted at every
+// sample, where the right-hand side jumps; CVODE's BDF is the alternative, which a restart
+// sends back to order 1 and a tiny first step. Q = ∫ Σ c_i z_i² dt, from the true state, is
+// summed by the trapezoidal rule over each sample interval (the integrand jumps with the estimates at the samples) when the
 // controller can say its rate: two controller evaluations per sample instead of one per
 // right-hand-side call.
 //
@@ -24,11 +25,18 @@
 
 #include <Eigen/Core>
 
+#include "backstep/sim/arkode_integrator.hpp"
 #include "backstep/sim/cvode_integrator.hpp"
 #include "backstep/sim/measurement_model.hpp"
 #include "backstep/sim/simulate.hpp"
 
 namespace backstep::sim {
+
+/// What integrates the plant between two samples.
+enum class PieceIntegrator {
+  arkode,  ///< ARKODE's one-step Runge–Kutta method (SampledDataOptions::arkode_method)
+  cvode,   ///< CVODE's BDF, as continuous runs use it
+};
 
 struct SampledDataOptions {
   double sample_period_s = 0.0;  ///< h > 0
@@ -36,6 +44,12 @@ struct SampledDataOptions {
   /// |applied command| ≤ this (the actuator's range, in the controller's units); +inf = none.
   double command_limit = std::numeric_limits<double>::infinity();
   double initial_command = 0.0;  ///< applied before the first computed command arrives (d > 0)
+  PieceIntegrator integrator = PieceIntegrator::arkode;
+  /// The Runge–Kutta method when `integrator` is ARKODE; tolerances and step limits are
+  /// SimulationOptions::cvode's either way. Explicit of order 5 is the fastest on the EHSS at
+  /// 1–100 kHz, implicit and lower orders slower (docs/sampled-data.md).
+  ArkodeMethod arkode_method = ArkodeMethod::explicit_runge_kutta;
+  int arkode_order = 5;  ///< 2..5, or 0 for ARKODE's default (4)
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const {
@@ -45,6 +59,8 @@ struct SampledDataOptions {
     if (!(command_limit > 0.0)) throw std::invalid_argument("command limit must be positive");
     if (!std::isfinite(initial_command) || std::abs(initial_command) > command_limit)
       throw std::invalid_argument("initial command must be finite and within the command limit");
+    if (arkode_order != 0 && (arkode_order < 2 || arkode_order > 5))
+      throw std::invalid_argument("ARKODE order must be 0 (ARKODE's default) or in 2..5");
   }
 };
 
@@ -95,24 +111,63 @@ class SampledDataLoop {
       throw std::invalid_argument("SampledDataLoop: state limits must be positive");
   }
 
-  /// Runs from x0 at t = 0 over the output grid of `simulation` (its CVODE settings apply to
-  /// the plant's pieces); sink(const Snapshot&, const DiscreteController&) at t = 0 and every
+  /// Runs from x0 at t = 0 over the output grid of `simulation` (its integrator settings apply
+  /// to the plant's pieces); sink(const Snapshot&, const DiscreteController&) at t = 0 and every
   /// output time, before_sample() before every sample; either may throw to stop the run (a stop
   /// request, checked per sample), which is reported like any failure.
   template <class Sink, class BeforeSample>
   SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink,
                         BeforeSample&& before_sample) {
     simulation.validate();
-    SimulationOutcome outcome;
-    const double h = options_.sample_period_s;
-    const int d = options_.delay_samples;
-    std::vector<double> pending(static_cast<std::size_t>(d) + 1, options_.initial_command);
-
     double held = options_.initial_command;  // read by the right-hand side
     auto rhs = [this, &held](double /*t*/, const auto& y, auto& ydot) {
       ydot = plant_field_(StateVector(y), held);
       return true;
     };
+    const double h = options_.sample_period_s;
+    if (options_.integrator == PieceIntegrator::cvode) {
+      CvodeOptions cvode = simulation.cvode;
+      cvode.stop_time = h;
+      auto integrator = make_cvode_integrator<kStates>(rhs, 0.0, x0, cvode);
+      return run_with(integrator, held, x0, simulation, sink, before_sample);
+    }
+    ArkodeOptions arkode = arkode_options_like(simulation.cvode);
+    arkode.stop_time = h;
+    auto integrator = make_arkode_integrator<kStates>(rhs, 0.0, x0, arkode);
+    return run_with(integrator, held, x0, simulation, sink, before_sample);
+  }
+
+  template <class Sink>
+  SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink) {
+    return run(x0, simulation, std::forward<Sink>(sink), [] {});
+  }
+
+  const DiscreteController& controller() const { return controller_; }
+  const SampledDataOptions& options() const { return options_; }
+
+ private:
+  ArkodeOptions arkode_options_like(const CvodeOptions& cvode) const {
+    ArkodeOptions arkode;
+    arkode.method = options_.arkode_method;
+    arkode.order = options_.arkode_order;
+    arkode.relative_tolerance = cvode.relative_tolerance;
+    arkode.absolute_tolerance = cvode.absolute_tolerance;
+    arkode.absolute_tolerances = cvode.absolute_tolerances;
+    arkode.max_steps_per_output = cvode.max_steps_per_output;
+    arkode.max_step_size = cvode.max_step_size;
+    arkode.initial_step_size = cvode.initial_step_size;
+    return arkode;
+  }
+
+  // The loop proper; `integrator` (CVODE's or ARKODE's) integrates the plant under `held`.
+  template <class Integrator, class Sink, class BeforeSample>
+  SimulationOutcome run_with(Integrator& integrator, double& held, const StateVector& x0,
+                             const SimulationOptions& simulation, Sink& sink,
+                             BeforeSample& before_sample) {
+    SimulationOutcome outcome;
+    const double h = options_.sample_period_s;
+    const int d = options_.delay_samples;
+    std::vector<double> pending(static_cast<std::size_t>(d) + 1, options_.initial_command);
     Vector y = x0;
     // Q up to the last sample, and its integrand just after that sample.
     double dissipation_at_sample = 0.0, rate_after_sample = 0.0, t_last_sample = 0.0;
@@ -121,10 +176,6 @@ class SampledDataLoop {
       return dissipation_at_sample +
              0.5 * (t_now - t_last_sample) * (rate_after_sample + dissipation_rate(t_now, y));
     };
-    CvodeOptions cvode = simulation.cvode;
-    cvode.stop_time = h;
-    auto integrator = make_cvode_integrator<kStates>(rhs, 0.0, y, cvode);
-
     Snapshot snapshot;
     const long outputs = simulation.intervals();
     long next_sample = 0;
@@ -183,15 +234,6 @@ class SampledDataLoop {
     return outcome;
   }
 
-  template <class Sink>
-  SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink) {
-    return run(x0, simulation, std::forward<Sink>(sink), [] {});
-  }
-
-  const DiscreteController& controller() const { return controller_; }
-  const SampledDataOptions& options() const { return options_; }
-
- private:
   double dissipation_rate(double t, const StateVector& x) const {
     if constexpr (detail::has_dissipation_rate<DiscreteController, StateVector>::value) {
       return controller_.dissipation_rate(t, x);

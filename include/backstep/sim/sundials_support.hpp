@@ -1,0 +1,188 @@
+// backstep/sim/sundials_support.hpp
+//
+// What the SUNDIALS wrappers (CvodeIntegrator, ArkodeIntegrator) share: owners of SUNDIALS
+// objects, the counters they report, the error they throw, and a fixed-size dense linear solver
+// for their Newton iterations. SUNDIALS 6.x and 7.x; sunrealtype must be double.
+#pragma once
+
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include <sundials/sundials_config.h>
+#include <sundials/sundials_context.h>
+#include <sundials/sundials_linearsolver.h>
+#include <sundials/sundials_matrix.h>
+#include <sundials/sundials_nvector.h>
+#include <sundials/sundials_types.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#if SUNDIALS_VERSION_MAJOR < 6
+#error "backstep::sim requires SUNDIALS 6.0 or newer (SUNContext API)"
+#endif
+
+static_assert(std::is_same_v<sunrealtype, double>,
+              "backstep::sim maps SUNDIALS data onto Eigen double vectors: "
+              "SUNDIALS must be built with double precision");
+
+namespace backstep::sim {
+
+/// An integrator's counters (CVODE's or ARKODE's), summed over restarts.
+struct IntegratorStatistics {
+  long steps = 0;
+  long rhs_evaluations = 0;               // by the integrator's own stages and iterations
+  long rhs_evaluations_for_jacobian = 0;  // by difference-quotient Jacobians
+  long jacobian_evaluations = 0;          // exact or difference-quotient
+  long linear_solver_setups = 0;
+  long error_test_failures = 0;
+  long nonlinear_iterations = 0;
+  long nonlinear_convergence_failures = 0;
+  double last_step_size = 0.0;
+  double current_time = 0.0;  // the integrator's internal time: may be ahead of the last output
+  int last_order = 0;  // BDF order (CVODE) or the method's order (ARKODE)
+  long restarts = 0;  // calls of restart()
+
+  /// Every rhs call: the integrator's and the difference quotients'.
+  long total_rhs_calls() const { return rhs_evaluations + rhs_evaluations_for_jacobian; }
+};
+
+// A SUNDIALS call failed. time() is the time the integrator had reached (t0 for failures during
+// construction); flag() is the SUNDIALS return flag.
+class SundialsError : public std::runtime_error {
+ public:
+  SundialsError(const std::string& message, double time, int flag)
+      : std::runtime_error(message), time_(time), flag_(flag) {}
+
+  double time() const noexcept { return time_; }
+  int flag() const noexcept { return flag_; }
+
+ private:
+  double time_;
+  int flag_;
+};
+
+// Tag for "no Jacobian callback": the integrator uses difference quotients.
+struct NoJacobian {};
+
+namespace detail {
+
+// Return values of CVODE's and ARKODE's callbacks.
+inline constexpr int kCallbackSuccess = 0;
+inline constexpr int kCallbackRecoverable = 1;    // the integrator retries with a smaller step
+inline constexpr int kCallbackUnrecoverable = -1;  // the integrator stops
+
+using FlagNamer = char* (*)(long int);
+
+// SUNDIALS returns a malloc'ed copy of the flag name that the caller must free.
+inline std::string flag_name(FlagNamer namer, int flag) {
+  const std::unique_ptr<char, decltype(&std::free)> name(namer(flag), &std::free);
+  return name ? std::string(name.get()) : std::string("unknown flag");
+}
+
+inline std::string format_time(double t) {
+  std::ostringstream out;
+  out.precision(12);
+  out << t;
+  return out.str();
+}
+
+// Owners of SUNDIALS objects. Destruction cannot report failure, so the
+// destroy functions' return codes are deliberately ignored here.
+struct ContextDeleter {
+  void operator()(SUNContext context) const noexcept { SUNContext_Free(&context); }
+};
+struct VectorDeleter {
+  void operator()(N_Vector vector) const noexcept { N_VDestroy(vector); }
+};
+struct MatrixDeleter {
+  void operator()(SUNMatrix matrix) const noexcept { SUNMatDestroy(matrix); }
+};
+struct LinearSolverDeleter {
+  void operator()(SUNLinearSolver solver) const noexcept { (void)SUNLinSolFree(solver); }
+};
+
+// A SUNLinearSolver (direct, custom) that factors the dense N×N Newton matrix of CVODE or ARKODE with Eigen's
+// fixed-size partial-pivoting LU: no allocation after construction, loops of known length.
+// The ops' signatures are those of SUNDIALS 6 and 7 alike (SUNErrCode is an int in 7).
+// Success is 0 in SUNDIALS 6 (SUNLS_SUCCESS) and 7 (SUN_SUCCESS); a singular factor is a
+// positive, recoverable code.
+inline constexpr int kLinearSolverSuccess = 0;
+#ifdef SUNLS_LUFACT_FAIL
+inline constexpr int kLinearSolverSingular = SUNLS_LUFACT_FAIL;
+#else
+inline constexpr int kLinearSolverSingular = 1;
+#endif
+
+template <int N>
+struct FixedSizeLu {
+  using Matrix = Eigen::Matrix<double, N, N>;
+  using Vector = Eigen::Matrix<double, N, 1>;
+  Eigen::PartialPivLU<Matrix> lu{Matrix::Identity()};
+
+  static FixedSizeLu& of(SUNLinearSolver solver) { return *static_cast<FixedSizeLu*>(solver->content); }
+  static SUNLinearSolver_Type type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
+  static SUNLinearSolver_ID id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
+  static int setup(SUNLinearSolver solver, SUNMatrix matrix) {
+    FixedSizeLu& self = of(solver);
+    self.lu.compute(Eigen::Map<const Matrix>(SUNDenseMatrix_Data(matrix)));
+    // A zero pivot: singular Newton matrix. Positive = recoverable (the step is cut),
+    // as SUNLinSol_Dense reports it.
+    const bool singular = !(self.lu.matrixLU().diagonal().cwiseAbs().minCoeff() > 0.0);
+    return singular ? kLinearSolverSingular : kLinearSolverSuccess;
+  }
+  static int solve(SUNLinearSolver solver, SUNMatrix, N_Vector x, N_Vector b, sunrealtype) {
+    Eigen::Map<Vector>(N_VGetArrayPointer(x)) =
+        of(solver).lu.solve(Eigen::Map<const Vector>(N_VGetArrayPointer(b)));
+    return kLinearSolverSuccess;
+  }
+  static int free(SUNLinearSolver solver) {
+    if (solver == nullptr) return kLinearSolverSuccess;
+    delete static_cast<FixedSizeLu*>(solver->content);
+    solver->content = nullptr;
+    SUNLinSolFreeEmpty(solver);
+    return kLinearSolverSuccess;
+  }
+  static SUNLinearSolver create(SUNContext context) {
+    SUNLinearSolver solver = SUNLinSolNewEmpty(context);
+    if (solver == nullptr) return nullptr;
+    solver->content = new FixedSizeLu();
+    solver->ops->gettype = &FixedSizeLu::type;
+    solver->ops->getid = &FixedSizeLu::id;
+    solver->ops->setup = &FixedSizeLu::setup;
+    solver->ops->solve = &FixedSizeLu::solve;
+    solver->ops->free = &FixedSizeLu::free;
+    return solver;
+  }
+};
+
+using ContextHandle = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
+using VectorHandle = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter>;
+using MatrixHandle = std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter>;
+using LinearSolverHandle =
+    std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, LinearSolverDeleter>;
+
+inline bool is_positive_finite(double value) { return std::isfinite(value) && value > 0.0; }
+inline bool is_nonnegative_finite(double value) { return std::isfinite(value) && value >= 0.0; }
+
+// A SUNContext with no MPI communicator (the argument's type changed in SUNDIALS 7).
+inline SUNContext create_context() {
+  SUNContext context = nullptr;
+#if SUNDIALS_VERSION_MAJOR >= 7
+  const int code = SUNContext_Create(SUN_COMM_NULL, &context);
+#else
+  const int code = SUNContext_Create(nullptr, &context);
+#endif
+  if (code != 0 || context == nullptr)
+    throw SundialsError("SUNContext_Create failed (code " + std::to_string(code) + ")", 0.0, code);
+  return context;
+}
+
+}  // namespace detail
+}  // namespace backstep::sim
