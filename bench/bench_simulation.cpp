@@ -8,11 +8,12 @@
 //                      generated code gains from what the exact Jacobian gains
 //   Continuous_Gamma0  run_ehss_simulation with γ = 0 (no adaptation): the continuous
 //                      reference of the same law as the sampled runs
-//   Sampled/<Hz>       run_ehss_simulation with the controller sampled at 5 kHz or 20 kHz
-//                      (issue 11): γ = 0 so that the run completes, no noise, no delay, closed
-//                      form; CVODE integrates the 5-state plant between samples under the held
-//                      command and restarts at every sample
-// Counters: CVODE steps, RHS and Jacobian evaluations, final x_L (m) and its difference to a
+//   Sampled/<Hz>/<cvode>  run_ehss_simulation of the modular design (the one a drive runs)
+//                      sampled at 5 or 20 kHz with the default sensor noise: its identifier,
+//                      Kalman filter and dual-number law at every sample; between samples the
+//                      5-state plant under the held command, integrated by ARKODE's explicit
+//                      Runge–Kutta method (cvode:0, the default) or CVODE's BDF (cvode:1)
+// Counters: the integrator's steps, RHS and Jacobian evaluations, final x_L (m) and its difference to a
 // converged run of the same scenario (rtol 1e-12), to compare accuracy. The 10 s trajectory is
 // sensitive to rounding: the same loop compiled with and without -march=native ends ~8e-7 m
 // apart at rtol 1e-8, so differences of that size are integration error, not a disagreement of
@@ -20,6 +21,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <tuple>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -40,7 +42,7 @@
 namespace backstep::bench {
 namespace {
 
-// A run takes ~0.5 s (continuous γ = 0: ~40 ms; sampled at 5 / 20 kHz: ~1.3 / ~3.5 s): 5
+// A run takes ~0.5 s (continuous γ = 0: ~40 ms; modular sampled at 5 / 20 kHz: ~2 / ~6 s): 5
 // repetitions of 2 runs. scripts/bench.sh interleaves the repetitions of all benchmarks at
 // random, so that a noisy stretch of the machine falls on ours and the peer's alike.
 constexpr int kSimulationRunsPerRepetition = 2;
@@ -72,12 +74,23 @@ sim::EhssScenario sine_scenario(double gamma, double sample_rate_hz) {
   return scenario;
 }
 
+// The sine case of the modular design sampled at sample_rate_hz with the default noise, the
+// plant integrated between samples by `integrator`.
+sim::EhssScenario modular_sine_scenario(double sample_rate_hz, sim::PieceIntegrator integrator) {
+  sim::EhssScenario scenario = sine_scenario(/*gamma=*/1.0, sample_rate_hz);
+  scenario.design = sim::EhssDesign::modular;
+  scenario.sampling.noise = true;
+  scenario.sampling.integrator = integrator;
+  return scenario;
+}
+
 // x_L(10 s) of the scenario integrated with rtol 1e-12, atol 1e-14: the yardstick for the runs
 // at rtol 1e-8 (for the default case the peer agrees to ~2e-10 m there). Computed once per
-// (γ, sample rate), after the first timed run of a benchmark.
+// (γ, sample rate, integrator), after the first timed run of a benchmark.
 double converged_final_position_m(const sim::EhssScenario& timed) {
-  static std::map<std::pair<double, double>, double> positions;
-  const std::pair<double, double> key{timed.gamma, timed.sampling.sample_rate_hz};
+  static std::map<std::tuple<double, double, int>, double> positions;
+  const std::tuple<double, double, int> key{timed.gamma, timed.sampling.sample_rate_hz,
+                                            static_cast<int>(timed.sampling.integrator)};
   if (const auto found = positions.find(key); found != positions.end()) return found->second;
   sim::EhssScenario scenario = timed;
   scenario.simulation.cvode.relative_tolerance = 1e-12;
@@ -93,7 +106,7 @@ void report_run(benchmark::State& state, const sim::CvodeStatistics& statistics,
                 double final_position_m, std::uint64_t allocations,
                 const sim::EhssScenario& scenario =
                     sim::EhssScenario::defaults(sim::EhssCase::sine)) {
-  state.counters["cvode_steps"] = static_cast<double>(statistics.steps);
+  state.counters["integrator_steps"] = static_cast<double>(statistics.steps);
   state.counters["rhs_evals"] = static_cast<double>(statistics.total_rhs_calls());
   state.counters["jacobian_evals"] = static_cast<double>(statistics.jacobian_evaluations);
   state.counters["final_x_L_m"] = final_position_m;
@@ -137,13 +150,15 @@ BENCHMARK(BM_EhssSineSimulation_Continuous_Gamma0)
     ->Iterations(kSimulationRunsPerRepetition)
     ->Repetitions(kSimulationRepetitions);
 
-// Issue 11: the controller sampled at state.range(0) Hz, γ = 0, no noise, closed form.
+// The modular design sampled at state.range(0) Hz with noise; state.range(1): 1 = CVODE
+// between samples, 0 = ARKODE.
 void BM_EhssSineSimulation_Sampled(benchmark::State& state) {
-  run_scenario_benchmark(state, sine_scenario(/*gamma=*/0.0, static_cast<double>(state.range(0))));
+  const auto integrator = state.range(1) == 1 ? sim::PieceIntegrator::cvode : sim::PieceIntegrator::arkode;
+  run_scenario_benchmark(state, modular_sine_scenario(static_cast<double>(state.range(0)), integrator));
 }
 BENCHMARK(BM_EhssSineSimulation_Sampled)
-    ->Arg(5000)
-    ->Arg(20000)
+    ->ArgsProduct({{5000, 20000}, {0, 1}})
+    ->ArgNames({"hz", "cvode"})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(kSimulationRunsPerRepetition)
     ->Repetitions(kSimulationRepetitions);

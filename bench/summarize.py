@@ -156,7 +156,7 @@ def main():
             lines.append(f"| {key}: {what} | {why} | | | | | | |")
             continue
         lines.append(f"| {key}: {what} | {number(wall[key])} "
-                     f"| {number(counter(entry, 'cvode_steps'))} "
+                     f"| {number(counter(entry, 'integrator_steps'))} "
                      f"| {number(counter(entry, 'rhs_evals'))} "
                      f"| {number(counter(entry, 'jacobian_evals'))} "
                      f"| {final[key]:.12g} "
@@ -174,19 +174,23 @@ def main():
 
 
 def sampled_section(runs, wall_default_ms):
-    """The sine case with the controller sampled (γ = 0), against the continuous law."""
+    """The modular design sampled with noise, ARKODE or CVODE between samples, against the
+    continuous runs."""
     continuous = runs.get("BM_EhssSineSimulation_Continuous_Gamma0")
     wall_continuous_ms = time_ns(continuous) / 1e6
-    steps_continuous = counter(continuous, "cvode_steps")
-    steps_default = counter(runs.get("BM_EhssSineSimulation_Ours"), "cvode_steps")
-    sampled = sorted(((int(name.rsplit("/", 1)[1]), entry) for name, entry in runs.items()
-                      if name.startswith("BM_EhssSineSimulation_Sampled/")),
-                     key=lambda item: item[0])
-    rows = [("continuous, γ = 0", continuous)]
-    rows += [(f"sampled at {rate / 1000:g} kHz, γ = 0", entry) for rate, entry in sampled]
-    lines = ["| 10 s sine, closed form, no noise | wall ms | CVODE steps | RHS evals "
+
+    def arguments(name):  # "BM_EhssSineSimulation_Sampled/hz:5000/cvode:1/..." -> (5000, 1)
+        fields = dict(part.split(":", 1) for part in name.split("/")[1:] if ":" in part)
+        return int(fields.get("hz", 0)), int(fields.get("cvode", 0))
+
+    sampled = sorted(((arguments(name), entry) for name, entry in runs.items()
+                      if name.startswith("BM_EhssSineSimulation_Sampled/")), key=lambda item: item[0])
+    rows = [("continuous thesis design, γ = 0 (CVODE)", continuous)]
+    rows += [(f"modular, noise, {rate / 1000:g} kHz, {'CVODE' if cvode else 'ARKODE'} between samples", entry)
+             for (rate, cvode), entry in sampled]
+    lines = ["| 10 s sine | wall ms | integrator steps | RHS evals "
              "| Jacobian evals | final x_L (m) | x_L - converged (m) | heap allocs/run "
-             "| wall / continuous γ = 0 | wall / continuous γ = 1 |",
+             "| wall / continuous γ = 0 | wall / continuous γ = 1 (Ours) |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for what, entry in rows:
         why = failure(entry)
@@ -195,7 +199,7 @@ def sampled_section(runs, wall_default_ms):
             continue
         wall_ms = time_ns(entry) / 1e6
         lines.append(f"| {what} | {number(wall_ms)} "
-                     f"| {number(counter(entry, 'cvode_steps'))} "
+                     f"| {number(counter(entry, 'integrator_steps'))} "
                      f"| {number(counter(entry, 'rhs_evals'))} "
                      f"| {number(counter(entry, 'jacobian_evals'))} "
                      f"| {counter(entry, 'final_x_L_m'):.12g} "
@@ -203,18 +207,17 @@ def sampled_section(runs, wall_default_ms):
                      f"| {number(counter(entry, 'heap_allocs_per_run'))} "
                      f"| {number(ratio(wall_ms, wall_continuous_ms))} "
                      f"| {number(ratio(wall_ms, wall_default_ms))} |")
-    step_ratios = []
-    for rate, entry in sampled:
-        steps = counter(entry, "cvode_steps")
-        step_ratios.append(f"{rate / 1000:g} kHz {number(ratio(steps, steps_continuous))} "
-                           f"({number(ratio(steps, 10.0 * rate))})")  # 10 s of samples
+    by_key = {key: entry for key, entry in sampled}
+    speedups = []
+    for (rate, cvode), entry in sampled:
+        if cvode or (rate, 1) not in by_key:
+            continue
+        speedups.append(f"{rate / 1000:g} kHz {number(ratio(time_ns(by_key[(rate, 1)]), time_ns(entry)))}")
     lines += ["",
-              "Sampled: the controller evaluated at the sample times, the command held between "
-              "them, CVODE restarted at every sample on the 5-state plant; continuous: the "
-              "17-state closed loop. Continuous γ = 1 is BM_EhssSineSimulation_Ours above "
-              f"({number(wall_default_ms)} ms, {number(steps_default)} steps). CVODE steps "
-              "sampled / continuous γ = 0 (steps per sample): "
-              + (", ".join(step_ratios) or "n/a") + "."]
+              "Sampled: the modular design's identifier, Kalman filter and dual-number law at every "
+              "sample, the 5-state plant integrated between samples under the held command; "
+              "continuous: the 17-state closed loop. Wall CVODE / ARKODE between samples: "
+              + (", ".join(speedups) or "n/a") + "."]
     return lines
 
 
