@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -284,8 +285,17 @@ TEST(ParameterIdentifier, InvalidOptionsAreRefusedByName) {
   o.equation_sd(1) = 0.0;
   EXPECT_NE(message(o).find("equation_sd(1)"), std::string::npos);
   o = identifier_options();
-  o.lower(6) = -1.0;  // b of step 2 (0-based) is positive: its box must exclude 0
-  EXPECT_NE(message(o).find("b of step 2"), std::string::npos);
+  o.lower(6) = -1.0;  // b_3 is positive: a bounded box must exclude 0
+  EXPECT_NE(message(o).find("the bounds of b_3 must exclude 0"), std::string::npos) << message(o);
+  o = identifier_options();
+  o.upper(6) = -1.0;  // on the wrong side of 0
+  o.lower(6) = -2.0;
+  EXPECT_NE(message(o).find("b_3"), std::string::npos) << message(o);
+  // The documented defaults, no bounds at all, are the controller's rule too: accepted.
+  o = identifier_options();
+  o.lower = Identifier::ParameterVector::Constant(-std::numeric_limits<double>::infinity());
+  o.upper = Identifier::ParameterVector::Constant(std::numeric_limits<double>::infinity());
+  EXPECT_EQ(message(o), "accepted");
   o = identifier_options();
   o.lower(0) = 1.0;
   o.upper(0) = 0.0;

@@ -50,14 +50,10 @@ class LyapunovFunction {
         b_abs_(truth.b.cwiseAbs()) {
     if (!truth.theta.allFinite() || !truth.b.allFinite())
       throw std::invalid_argument("LyapunovFunction: the true parameters must be finite");
-    for (int i = 0; i < n; ++i) {
-      if (!Structure::is_unknown(i)) continue;
-      const int sign = Plant::coefficient_sign[i];
-      const double b = truth.b(Structure::kRhoIndex[i]);
-      if (!(sign > 0 ? b > 0.0 : b < 0.0))
-        throw std::invalid_argument("LyapunovFunction: the true b_" + std::to_string(i + 1) + " = " + detail::number_text(b) +
-                                    " must have its known sign " + (sign > 0 ? "+" : "-") + " (1/b_k enters V)");
-    }
+    if (const int i = first_step_without_its_sign<Plant>(truth.b); i >= 0)
+      throw std::invalid_argument("LyapunovFunction: the true b_" + std::to_string(i + 1) + " = " +
+                                  detail::number_text(truth.b(Structure::kRhoIndex[i])) + " must have its known sign " +
+                                  (Plant::coefficient_sign[i] > 0 ? "+" : "-") + " (1/b_k enters V)");
     Eigen::LLT<typename Controller::ThetaMatrix> llt(controller.gains().Gamma);
     if (llt.info() != Eigen::Success)
       throw std::invalid_argument("LyapunovFunction: Gamma must be positive definite");

@@ -54,6 +54,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include "backstep/projection.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep {
@@ -89,8 +90,8 @@ class ParameterIdentifier {
     /// Standard deviation of the equation error of each step's y_i (x_i's units per time unit):
     /// sensor noise through the filter's high pass, plus what the model misses. Must be > 0.
     StateVector equation_sd = StateVector::Constant(std::numeric_limits<double>::quiet_NaN());
-    /// Box the estimates are kept in (∓∞ = none). The b_k bounds must lie strictly on the
-    /// side of 0 given by the known sign.
+    /// Box the estimates are kept in (∓∞ = none). The bounds of each b_k are none or lie
+    /// strictly on the side of 0 given by its known sign (bounds_keep_known_sign).
     ParameterVector lower = ParameterVector::Constant(-std::numeric_limits<double>::infinity());
     ParameterVector upper = ParameterVector::Constant(std::numeric_limits<double>::infinity());
     /// Which states are measured. An unmeasured state must follow a known integrator step from
@@ -479,10 +480,9 @@ class ParameterIdentifier {
       if (!Structure::is_unknown(i)) continue;
       const int j = p + Structure::kRhoIndex[i];
       const bool positive = Plant::coefficient_sign[i] > 0;
-      const bool same_side = positive ? options_.lower(j) > 0.0 : options_.upper(j) < 0.0;
-      if (!same_side)
-        fail("the bounds of b of step " + std::to_string(i) +
-             " must exclude 0 on the side of its known sign (" + (positive ? "lower > 0" : "upper < 0") + ")");
+      if (!bounds_keep_known_sign(Plant::coefficient_sign[i], options_.lower(j), options_.upper(j)))
+        fail("the bounds of b_" + std::to_string(i + 1) + " must exclude 0 on the side of its known sign (" +
+             (positive ? "lower > 0" : "upper < 0") + "), or both be infinite");
     }
     for (int i = 0; i < n; ++i)
       if (!(options_.equation_sd(i) > 0.0) || !std::isfinite(options_.equation_sd(i)))

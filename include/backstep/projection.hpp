@@ -25,6 +25,14 @@ inline double project_rate(double estimate, double lower, double upper, double r
   return rate;
 }
 
+/// The bounds [lower, upper] of an estimate whose true value has the known sign `sign` (+1 or
+/// −1): none (both infinite), or strictly on that side of 0, so that a bounded estimate never
+/// reaches 0. The controller's bounds and the identifier's obey the same rule.
+inline bool bounds_keep_known_sign(int sign, double lower, double upper) {
+  if (!std::isfinite(lower) && !std::isfinite(upper)) return true;
+  return sign > 0 ? lower > 0.0 : upper < 0.0;
+}
+
 /// Box bounds on Θ̂ (size q) and ϱ̂ (size r). The defaults, ∓∞, mean "no bound": an estimate
 /// whose two bounds are infinite is never projected.
 template <int q, int r>

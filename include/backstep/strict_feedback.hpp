@@ -146,6 +146,22 @@ struct StrictFeedbackStructure {
   }
 };
 
+/// Has `value` the known sign `sign` (+1 or −1) of an unknown virtual-control coefficient? 0 has
+/// neither sign. 1/b has b's sign, so the rule serves b, ϱ = 1/b and their estimates alike.
+inline bool has_known_sign(int sign, double value) { return sign > 0 ? value > 0.0 : value < 0.0; }
+
+/// The first step i (0-based) with an unknown b_i whose entry of `values` (size r, indexed as ϱ
+/// and b are, by StrictFeedbackStructure::kRhoIndex) lacks b_i's known sign; −1 if none does.
+template <class Plant, class Values>
+int first_step_without_its_sign(const Values& values) {
+  using Structure = StrictFeedbackStructure<Plant>;
+  for (int i = 0; i < Structure::n; ++i)
+    if (Structure::is_unknown(i) &&
+        !has_known_sign(Plant::coefficient_sign[i], values(Structure::kRhoIndex[i])))
+      return i;
+  return -1;
+}
+
 /// True parameters of a plant in the class: θ and the unknown coefficients b_k, k ∈ U
 /// (in the order of the steps).
 template <class Plant>

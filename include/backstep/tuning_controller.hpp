@@ -153,15 +153,13 @@ class TuningFunctionController {
   /// Throws std::domain_error unless every ϱ̂_k has the known sign of its b_k (`who` names the
   /// controller in the message).
   static void check_estimates(const RhoVector& rho_hat, double t, const char* who) {
-    for (int i = 0; i < n; ++i) {
-      if (!Structure::is_unknown(i)) continue;
-      const int sign = Plant::coefficient_sign[i];
-      const double estimate = rho_hat(Structure::kRhoIndex[i]);
-      if (sign > 0 ? estimate > 0.0 : estimate < 0.0) continue;
-      throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) +
-                              " the estimate of 1/b_" + std::to_string(i + 1) + " is " + detail::number_text(estimate) +
-                              "; it must have b_" + std::to_string(i + 1) + "'s known sign " + (sign > 0 ? "+" : "-"));
-    }
+    const int i = first_step_without_its_sign<Plant>(rho_hat);
+    if (i < 0) return;
+    const int sign = Plant::coefficient_sign[i];
+    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) +
+                            " the estimate of 1/b_" + std::to_string(i + 1) + " is " +
+                            detail::number_text(rho_hat(Structure::kRhoIndex[i])) + "; it must have b_" +
+                            std::to_string(i + 1) + "'s known sign " + (sign > 0 ? "+" : "-"));
   }
   /// Throws std::domain_error when u, dΘ̂/dt, dϱ̂/dt or z is not finite.
   static void check_result(const Output& out, double t, const char* who) {
@@ -616,8 +614,7 @@ class TuningFunctionController {
       fail("Gamma must be diagonal when a bound of Theta is finite (Gains::bounds)");
     // An unknown coefficient's estimate keeps the known sign: its box must exclude 0.
     auto check_sign = [&](const std::string& what, int sign, double lower, double upper) {
-      if (!std::isfinite(lower) && !std::isfinite(upper)) return;  // not bounded
-      if (sign > 0 ? !(lower > 0.0) : !(upper < 0.0))
+      if (!bounds_keep_known_sign(sign, lower, upper))
         fail("Gains::bounds: " + what + " has known sign " + (sign > 0 ? "+" : "-") +
              "; its bounds must lie strictly on that side of 0 (or both be infinite)");
     };

@@ -113,17 +113,14 @@ class SampledTuningController {
   // domain: the adaptation has diverged at this sample period. Said so before the law is
   // evaluated there.
   void check_estimate_signs(double t) const {
-    using Structure = StrictFeedbackStructure<typename Controller::PlantDescription>;
-    for (int i = 0; i < Structure::n; ++i) {
-      if (!Structure::is_unknown(i)) continue;
-      const int sign = Controller::PlantDescription::coefficient_sign[i];
-      const double estimate = rho_hat_(Structure::kRhoIndex[i]);
-      if (sign > 0 ? estimate > 0.0 : estimate < 0.0) continue;
-      std::ostringstream message;
-      message << "diverged: the estimate of 1/b_" << i + 1 << " crossed 0 (" << estimate << ") at t = " << t
-              << " s: the adaptation is unstable at this sample period (sample faster, or bound the estimates)";
-      throw std::runtime_error(message.str());
-    }
+    using Plant = typename Controller::PlantDescription;
+    const int i = first_step_without_its_sign<Plant>(rho_hat_);
+    if (i < 0) return;
+    std::ostringstream message;
+    message << "diverged: the estimate of 1/b_" << i + 1 << " crossed 0 ("
+            << rho_hat_(StrictFeedbackStructure<Plant>::kRhoIndex[i]) << ") at t = " << t
+            << " s: the adaptation is unstable at this sample period (sample faster, or bound the estimates)";
+    throw std::runtime_error(message.str());
   }
 
   void clamp_to_bounds() {
