@@ -1,6 +1,7 @@
 // The sampled-data closed loop against a plant whose discrete-time solution is known: a double
 // integrator under a linear state feedback sampled with a zero-order hold. Also the measurement
 // model (seeded noise, quantization), the computation delay and the command limit.
+#include "backstep/sim/command_hold.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 
 #include "backstep/examples/thesis_example_266.hpp"
@@ -241,6 +242,32 @@ TEST(SampledDataLoop, InvalidOptionsAreRefusedByName) {
   } catch (const std::invalid_argument& error) {
     EXPECT_NE(std::string(error.what()).find("ARKODE order"), std::string::npos) << error.what();
   }
+}
+
+// The command computed at sample k reaches the plant at sample k + d, limited; the initial
+// command before that; a non-finite command never reaches it.
+TEST(CommandHold, AppliesEachCommandDSamplesLateWithinTheLimit) {
+  backstep::sim::CommandHold hold(/*delay_samples=*/2, /*limit=*/1.0, /*initial_command=*/0.25);
+  EXPECT_EQ(hold.applied(), 0.25);
+  const double computed[] = {0.5, -3.0, 0.75, 0.1};
+  const double applied_after_push[] = {0.25, 0.25, 0.5, -1.0};  // k - 2, limited to ±1
+  for (int k = 0; k < 4; ++k) {
+    hold.push(0.1 * k, computed[k]);
+    EXPECT_EQ(hold.applied(), applied_after_push[k]) << "sample " << k;
+  }
+  try {
+    hold.push(0.4, std::numeric_limits<double>::quiet_NaN());
+    ADD_FAILURE() << "a NaN command was held";
+  } catch (const std::runtime_error& error) {
+    EXPECT_NE(std::string(error.what()).find("non-finite command at t = 0.4"), std::string::npos) << error.what();
+  }
+  EXPECT_EQ(hold.applied(), -1.0);  // unchanged by the refused command
+  backstep::sim::CommandHold immediate(0, std::numeric_limits<double>::infinity(), 0.0);
+  immediate.push(0.0, 42.0);
+  EXPECT_EQ(immediate.applied(), 42.0);
+  EXPECT_THROW(backstep::sim::CommandHold(-1, 1.0, 0.0), std::invalid_argument);
+  EXPECT_THROW(backstep::sim::CommandHold(0, 0.0, 0.0), std::invalid_argument);
+  EXPECT_THROW(backstep::sim::CommandHold(0, 1.0, 2.0), std::invalid_argument);
 }
 
 TEST(MeasurementModel, SameSeedSameNoiseOtherSeedOtherNoiseAndSigmaAsSpecified) {

@@ -26,6 +26,7 @@
 #include <Eigen/Core>
 
 #include "backstep/sim/arkode_integrator.hpp"
+#include "backstep/sim/command_hold.hpp"
 #include "backstep/sim/cvode_integrator.hpp"
 #include "backstep/sim/measurement_model.hpp"
 #include "backstep/sim/simulate.hpp"
@@ -166,8 +167,7 @@ class SampledDataLoop {
                              BeforeSample& before_sample) {
     SimulationOutcome outcome;
     const double h = options_.sample_period_s;
-    const int d = options_.delay_samples;
-    std::vector<double> pending(static_cast<std::size_t>(d) + 1, options_.initial_command);
+    CommandHold hold(options_.delay_samples, options_.command_limit, options_.initial_command);
     Vector y = x0;
     // Q up to the last sample, and its integrand just after that sample.
     double dissipation_at_sample = 0.0, rate_after_sample = 0.0, t_last_sample = 0.0;
@@ -210,7 +210,7 @@ class SampledDataLoop {
           before_sample();
           advance(t_sample);
           dissipation_at_sample = dissipation_until(t_sample);  // with the old estimates
-          take_sample(t_sample, y, pending, next_sample, held, snapshot);
+          take_sample(t_sample, y, hold, held, snapshot);
           t_last_sample = t_sample;
           rate_after_sample = dissipation_rate(t_sample, y);
           if (next_sample > 0) integrator.restart(t_sample, y);
@@ -244,8 +244,8 @@ class SampledDataLoop {
     }
   }
 
-  void take_sample(double t, const StateVector& x, std::vector<double>& pending, long k,
-                   double& held, Snapshot& snapshot) {
+  void take_sample(double t, const StateVector& x, CommandHold& hold, double& held,
+                   Snapshot& snapshot) {
     for (int i = 0; i < n; ++i) {
       if (std::abs(x(i)) > state_limit_(i)) {
         std::ostringstream message;
@@ -256,18 +256,9 @@ class SampledDataLoop {
     }
     snapshot.measured = measurement_.measure(x);
     const double computed = controller_.sample(t, snapshot.measured);
-    if (!std::isfinite(computed)) {
-      std::ostringstream message;
-      message << "the controller returned a non-finite command at t = " << t << " s";
-      throw std::runtime_error(message.str());
-    }
+    hold.push(t, computed);
     snapshot.computed_command = computed;
-    // pending[k mod (d+1)] is applied at t_k and then replaced by the command of t_k, which is
-    // applied at t_{k+d}.
-    const std::size_t slot = static_cast<std::size_t>(k % static_cast<long>(pending.size()));
-    pending[slot] = computed;
-    const double applied = pending[(slot + 1) % pending.size()];
-    held = std::clamp(applied, -options_.command_limit, options_.command_limit);
+    held = hold.applied();
   }
 
   DiscreteController controller_;

@@ -28,6 +28,7 @@
 #include <Eigen/Core>
 
 #include "backstep/parameter_identifier.hpp"
+#include "backstep/sim/command_hold.hpp"
 #include "backstep/sim/kalman_filter.hpp"
 #include "backstep/sim/sampled_controller.hpp"
 #include "backstep/sim/sampled_loop.hpp"
@@ -65,7 +66,8 @@ class SampledModularController {
         filter_(std::move(filter)),
         period_(sampling.sample_period_s),
         command_limit_(sampling.command_limit),
-        model_limit_(model_limit) {
+        model_limit_(model_limit),
+        hold_(sampling.delay_samples, sampling.command_limit, sampling.initial_command) {
     sampling.validate();
     if (!controller_.gains().Gamma.isZero(0.0) || !controller_.gains().gamma.isZero(0.0))
       throw std::invalid_argument(
@@ -82,27 +84,20 @@ class SampledModularController {
     }
     if (!(model_limit_.array() > 0.0).all())
       throw std::invalid_argument("SampledModularController: the model limits must be positive");
-    commands_.assign(static_cast<std::size_t>(sampling.delay_samples) + 1, sampling.initial_command);
     adopt_estimates();
   }
 
   /// The sample at t_k: the identifier takes the measurement with the command applied since
   /// t_{k−1}, then the law computes u with the new estimates. Returns u.
   double sample(double t, const StateVector& measured) {
-    const double applied = applied_command();
+    const double applied = hold_.applied();  // over the period that ends now
     identifier_.update(measured, applied, period_, informative(measured, applied));
     adopt_estimates();
     const StateVector& state = filter_ ? filter_->correct(measured) : measured;
     controller_.evaluate(state, theta_hat_, rho_hat_, t, last_);
-    if (!std::isfinite(last_.u)) {
-      std::ostringstream message;
-      message << "the controller returned a non-finite command at t = " << t << " s";
-      throw std::runtime_error(message.str());
-    }
-    commands_[next_slot_] = std::clamp(last_.u, -command_limit_, command_limit_);
-    next_slot_ = (next_slot_ + 1) % commands_.size();
+    hold_.push(t, last_.u);
     // The filter predicts with what the plant will receive over the next period.
-    if (filter_) filter_->predict(applied_command(), period_, identifier_.estimates());
+    if (filter_) filter_->predict(hold_.applied(), period_, identifier_.estimates());
     return last_.u;
   }
 
@@ -122,8 +117,6 @@ class SampledModularController {
   double sample_period_s() const { return period_; }
 
  private:
-  // The command the plant received over the last period: computed d samples before it.
-  double applied_command() const { return commands_[next_slot_]; }
   bool informative(const StateVector& measured, double applied) const {
     if (std::abs(applied) >= command_limit_) return false;
     const auto& sensors = identifier_.options().measured;
@@ -143,8 +136,7 @@ class SampledModularController {
   double period_;
   double command_limit_;
   StateVector model_limit_;
-  std::vector<double> commands_;  // ring of the last d + 1 commands (sized once)
-  std::size_t next_slot_ = 0;
+  CommandHold hold_;  // what the plant receives: the loop's delay and limit
   ThetaVector theta_hat_;
   RhoVector rho_hat_;
   Output last_ = detail::zeroed_output<Output>();
