@@ -20,7 +20,8 @@
 //  * Errors: bad options throw std::invalid_argument naming the culprit; every SUNDIALS
 //    failure throws ArkodeError (time(), flag()) with ARKODE's message.
 //  * Ownership: as CvodeIntegrator (owns its SUNContext; movable, not copyable).
-//  * SUNDIALS 6.x and 7.x: from 7.1 the generic ARKode* functions, before it ARKStep*'s.
+//  * SUNDIALS 6.x and 7.x: from 7.1 the generic ARKode* functions, before it ARKStep*'s (the
+//    right-hand-side counter from 7.2).
 #pragma once
 
 #include <cmath>
@@ -40,6 +41,7 @@
 
 #include <arkode/arkode.h>
 #include <arkode/arkode_arkstep.h>
+#include <arkode/arkode_ls.h>
 #include <nvector/nvector_serial.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
@@ -221,9 +223,14 @@ class ArkodeIntegrator {
     void* const arkode = solver.arkode_memory.get();
     IntegratorStatistics stats;
     long explicit_evaluations = 0, implicit_evaluations = 0;
-    // ARKStepGetNumRhsEvals is the one counter without a generic ARKode* form in 7.1.
+#if SUNDIALS_VERSION_MAJOR > 7 || (SUNDIALS_VERSION_MAJOR == 7 && SUNDIALS_VERSION_MINOR >= 2)
+    // The counter moved to ARKode* a release later than the others (partition 0: explicit).
+    solver.check(ARKodeGetNumRhsEvals(arkode, 0, &explicit_evaluations), "ARKodeGetNumRhsEvals");
+    solver.check(ARKodeGetNumRhsEvals(arkode, 1, &implicit_evaluations), "ARKodeGetNumRhsEvals");
+#else
     solver.check(ARKStepGetNumRhsEvals(arkode, &explicit_evaluations, &implicit_evaluations),
                  "ARKStepGetNumRhsEvals");
+#endif
     stats.rhs_evaluations = explicit_evaluations + implicit_evaluations;
     solver.check(BACKSTEP_ARKODE(GetNumSteps)(arkode, &stats.steps), "ARKStepGetNumSteps");
     solver.check(BACKSTEP_ARKODE(GetNumErrTestFails)(arkode, &stats.error_test_failures),
