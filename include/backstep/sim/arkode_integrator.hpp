@@ -152,17 +152,7 @@ class ArkodeIntegrator {
   // ArkodeError if ARKODE fails (y_out unchanged), or rethrows what the rhs threw.
   void advance_to(double t_out, Vector& y_out) {
     Solver& solver = checked_solver();
-    if (!(t_out > output_time_) || !std::isfinite(t_out)) {
-      throw std::invalid_argument("ArkodeIntegrator::advance_to: t_out = " +
-                                  detail::format_time(t_out) +
-                                  " must be finite and greater than the last output time " +
-                                  detail::format_time(output_time_));
-    }
-    if (t_out > options_.stop_time) {
-      throw std::invalid_argument("ArkodeIntegrator::advance_to: t_out = " +
-                                  detail::format_time(t_out) + " is beyond stop_time = " +
-                                  detail::format_time(options_.stop_time));
-    }
+    detail::check_output_time("ArkodeIntegrator::advance_to", t_out, output_time_, options_.stop_time);
     solver.forget_failures();
     sunrealtype t_reached = output_time_;
     const int flag = BACKSTEP_ARKODE(Evolve)(solver.arkode_memory.get(), t_out, solver.y.get(),
@@ -186,10 +176,7 @@ class ArkodeIntegrator {
   // step size reached (ARKStepReset). The stop time is kept if still ahead of t0, else cleared.
   void restart(double t0, const Vector& y0) {
     Solver& solver = checked_solver();
-    if (!std::isfinite(t0))
-      throw std::invalid_argument("ArkodeIntegrator::restart: t0 must be finite (got " +
-                                  detail::format_time(t0) + ")");
-    if (!y0.allFinite()) throw std::invalid_argument("ArkodeIntegrator::restart: y0 must be finite");
+    detail::check_restart("ArkodeIntegrator::restart", t0, y0.allFinite());
     ++restarts_;
     void* const arkode = solver.arkode_memory.get();
     VectorView(N_VGetArrayPointer(solver.y.get())) = y0;
@@ -206,12 +193,7 @@ class ArkodeIntegrator {
   // ARKODE will not step past t_stop (> the last output time).
   void set_stop_time(double t_stop) {
     Solver& solver = checked_solver();
-    if (!(t_stop > output_time_) || !std::isfinite(t_stop)) {
-      throw std::invalid_argument("ArkodeIntegrator::set_stop_time: " +
-                                  detail::format_time(t_stop) +
-                                  " must be finite and after the last output time " +
-                                  detail::format_time(output_time_));
-    }
+    detail::check_stop_time("ArkodeIntegrator::set_stop_time", t_stop, output_time_);
     solver.check(BACKSTEP_ARKODE(SetStopTime)(solver.arkode_memory.get(), t_stop),
                  "ARKStepSetStopTime");
     options_.stop_time = t_stop;
@@ -265,7 +247,7 @@ class ArkodeIntegrator {
 
   // Everything ARKODE points into; heap-allocated once so that its address (ARKODE's
   // user_data) survives moves of the integrator.
-  struct Solver {
+  struct Solver : detail::CallbackRecord {
     Solver(Rhs&& rhs_in, double t0, const Vector& y0, const ArkodeOptions& options)
         : rhs(std::move(rhs_in)),
           initial_time(t0),
@@ -273,19 +255,21 @@ class ArkodeIntegrator {
       context.reset(detail::create_context());
 #if SUNDIALS_VERSION_MAJOR >= 7
       check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
-      check_core(SUNContext_PushErrHandler(context.get(), &Solver::keep_sundials_message, this),
+      check_core(SUNContext_PushErrHandler(context.get(), &detail::CallbackRecord::keep_sundials_message,
+                                           static_cast<detail::CallbackRecord*>(this)),
                  "SUNContext_PushErrHandler");
 #endif
       y.reset(created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
       VectorView(N_VGetArrayPointer(y.get())) = y0;
-      ARKRhsFn explicit_part = is_implicit ? nullptr : &Solver::rhs_callback;
-      ARKRhsFn implicit_part = is_implicit ? &Solver::rhs_callback : nullptr;
+      ARKRhsFn explicit_part = is_implicit ? nullptr : &detail::rhs_trampoline<Vector, Solver>;
+      ARKRhsFn implicit_part = is_implicit ? &detail::rhs_trampoline<Vector, Solver> : nullptr;
       arkode_memory.reset(created(ARKStepCreate(explicit_part, implicit_part, t0, y.get(),
                                                 context.get()),
                                   "ARKStepCreate"));
       void* const arkode = arkode_memory.get();
 #if SUNDIALS_VERSION_MAJOR < 7
-      check(ARKStepSetErrHandlerFn(arkode, &Solver::keep_arkode_message, this),
+      check(ARKStepSetErrHandlerFn(arkode, &detail::CallbackRecord::keep_sundials_message,
+                                   static_cast<detail::CallbackRecord*>(this)),
             "ARKStepSetErrHandlerFn");
 #endif
       check(BACKSTEP_ARKODE(SetUserData)(arkode, this), "ARKStepSetUserData");
@@ -327,63 +311,6 @@ class ArkodeIntegrator {
     Solver(const Solver&) = delete;
     Solver& operator=(const Solver&) = delete;
 
-    static int rhs_callback(sunrealtype t, N_Vector y_in, N_Vector ydot_out,
-                            void* user_data) noexcept {
-      Solver& self = *static_cast<Solver*>(user_data);
-      const ConstVectorView y_view(N_VGetArrayPointer(y_in));
-      VectorView ydot_view(N_VGetArrayPointer(ydot_out));
-      try {
-        if (!self.call_rhs(t, y_view, ydot_view))
-          return self.recoverable_failure(t, "rhs returned false");
-      } catch (...) {
-        self.callback_exception = std::current_exception();
-        return detail::kCallbackUnrecoverable;
-      }
-      if (!ydot_view.allFinite()) return self.recoverable_failure(t, "rhs returned a non-finite ydot");
-      return detail::kCallbackSuccess;
-    }
-
-#if SUNDIALS_VERSION_MAJOR >= 7
-    static void keep_sundials_message(int /*line*/, const char* /*function*/, const char* /*file*/,
-                                      const char* message, SUNErrCode /*code*/, void* self,
-                                      SUNContext /*context*/) noexcept {
-      static_cast<Solver*>(self)->keep_message(message);
-    }
-#else
-    static void keep_arkode_message(int error_code, const char* /*module*/,
-                                    const char* /*function*/, char* message, void* self) noexcept {
-      if (error_code < 0) static_cast<Solver*>(self)->keep_message(message);
-    }
-#endif
-
-    bool call_rhs(double t, const ConstVectorView& y_view, VectorView& ydot_view) {
-      if constexpr (kRhsTakesViews) {
-        return rhs(t, y_view, ydot_view);
-      } else {
-        const Vector y_value = y_view;
-        Vector ydot_value = ydot_view;
-        const bool ok = rhs(t, y_value, ydot_value);
-        ydot_view = ydot_value;
-        return ok;
-      }
-    }
-
-    int recoverable_failure(double t, const char* reason) noexcept {
-      last_failure_time = t;
-      last_failure_reason = reason;
-      return detail::kCallbackRecoverable;
-    }
-    void keep_message(const char* message) noexcept {
-      try {
-        arkode_message = message != nullptr ? message : "";
-      } catch (...) {
-      }
-    }
-    void forget_failures() noexcept {
-      arkode_message.clear();
-      last_failure_reason = nullptr;
-    }
-
     ArkodeError integration_error(int flag, double t_reached, const ArkodeOptions& options) const {
       std::ostringstream out;
       out << "ARKODE failed at t = " << detail::format_time(t_reached) << " s ("
@@ -394,7 +321,7 @@ class ArkodeIntegrator {
       if (last_failure_reason != nullptr)
         out << ". Last callback failure: " << last_failure_reason << " at t = "
             << detail::format_time(last_failure_time) << " s";
-      if (!arkode_message.empty()) out << ". ARKODE says: \"" << arkode_message << '"';
+      if (!message.empty()) out << ". ARKODE says: \"" << message << '"';
       return ArkodeError(out.str(), t_reached, flag);
     }
 
@@ -404,7 +331,7 @@ class ArkodeIntegrator {
         out << function << " failed ("
             << detail::flag_name(&BACKSTEP_ARKODE(GetReturnFlagName), flag) << ", flag " << flag
             << ')';
-        if (!arkode_message.empty()) out << ". ARKODE says: \"" << arkode_message << '"';
+        if (!message.empty()) out << ". ARKODE says: \"" << message << '"';
         throw ArkodeError(out.str(), initial_time, flag);
       }
     }
@@ -422,10 +349,6 @@ class ArkodeIntegrator {
     }
 
     Rhs rhs;
-    std::exception_ptr callback_exception;
-    std::string arkode_message;
-    const char* last_failure_reason = nullptr;
-    double last_failure_time = 0.0;
     double initial_time;
     bool is_implicit;
 

@@ -224,17 +224,7 @@ class CvodeIntegrator {
   // rethrows whatever a callback threw.
   void advance_to(double t_out, Vector& y_out) {
     Solver& solver = checked_solver();
-    if (!(t_out > output_time_) || !std::isfinite(t_out)) {
-      throw std::invalid_argument("CvodeIntegrator::advance_to: t_out = " +
-                                  detail::format_time(t_out) +
-                                  " must be finite and greater than the last output time " +
-                                  detail::format_time(output_time_));
-    }
-    if (t_out > options_.stop_time) {
-      throw std::invalid_argument("CvodeIntegrator::advance_to: t_out = " +
-                                  detail::format_time(t_out) + " is beyond stop_time = " +
-                                  detail::format_time(options_.stop_time));
-    }
+    detail::check_output_time("CvodeIntegrator::advance_to", t_out, output_time_, options_.stop_time);
 
     solver.forget_failures();
     sunrealtype t_reached = output_time_;
@@ -271,11 +261,7 @@ class CvodeIntegrator {
   // time is kept if it is still ahead of t0, else cleared.
   void restart(double t0, const Vector& y0) {
     Solver& solver = checked_solver();
-    if (!std::isfinite(t0)) {
-      throw std::invalid_argument("CvodeIntegrator::restart: t0 must be finite (got " +
-                                  detail::format_time(t0) + ")");
-    }
-    if (!y0.allFinite()) throw std::invalid_argument("CvodeIntegrator::restart: y0 must be finite");
+    detail::check_restart("CvodeIntegrator::restart", t0, y0.allFinite());
     add_counters(current_segment_statistics(), earlier_);
     ++earlier_.restarts;
     void* const cvode = solver.cvode_memory.get();
@@ -293,11 +279,7 @@ class CvodeIntegrator {
   // CVODE will not step past t_stop (> the last output time); advance_to beyond it is an error.
   void set_stop_time(double t_stop) {
     Solver& solver = checked_solver();
-    if (!(t_stop > output_time_) || !std::isfinite(t_stop)) {
-      throw std::invalid_argument("CvodeIntegrator::set_stop_time: " + detail::format_time(t_stop) +
-                                  " must be finite and after the last output time " +
-                                  detail::format_time(output_time_));
-    }
+    detail::check_stop_time("CvodeIntegrator::set_stop_time", t_stop, output_time_);
     solver.check(CVodeSetStopTime(solver.cvode_memory.get(), t_stop), "CVodeSetStopTime");
     options_.stop_time = t_stop;
   }
@@ -360,7 +342,7 @@ class CvodeIntegrator {
   // Everything CVODE points into. Heap-allocated once per integrator (never
   // per call), so its address, CVODE's user_data, survives moves of the
   // integrator; it is never moved itself.
-  struct Solver {
+  struct Solver : detail::CallbackRecord {
     Solver(Rhs&& rhs_in, Jacobian&& jacobian_in, double t0, const Vector& y0,
            const CvodeOptions& options)
         : rhs(std::move(rhs_in)), jacobian(std::move(jacobian_in)), initial_time(t0) {
@@ -378,7 +360,8 @@ class CvodeIntegrator {
       // (CVodeSetErrHandlerFn was removed). Replace the default stderr logger
       // by a handler that keeps the message for CvodeError.
       check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
-      check_core(SUNContext_PushErrHandler(context.get(), &Solver::keep_sundials_message, this),
+      check_core(SUNContext_PushErrHandler(context.get(), &detail::CallbackRecord::keep_sundials_message,
+                                           static_cast<detail::CallbackRecord*>(this)),
                  "SUNContext_PushErrHandler");
 #endif
 
@@ -396,10 +379,11 @@ class CvodeIntegrator {
       void* const cvode = cvode_memory.get();
 #if SUNDIALS_VERSION_MAJOR < 7
       // SUNDIALS 6: per-integrator error handler; replaces printing to stderr.
-      check(CVodeSetErrHandlerFn(cvode, &Solver::keep_cvode_message, this),
+      check(CVodeSetErrHandlerFn(cvode, &detail::CallbackRecord::keep_sundials_message,
+                                 static_cast<detail::CallbackRecord*>(this)),
             "CVodeSetErrHandlerFn");
 #endif
-      check(CVodeInit(cvode, &Solver::rhs_callback, t0, y.get()), "CVodeInit");
+      check(CVodeInit(cvode, &detail::rhs_trampoline<Vector, Solver>, t0, y.get()), "CVodeInit");
       check(CVodeSetUserData(cvode, this), "CVodeSetUserData");
       if (options.absolute_tolerances.empty()) {
         check(CVodeSStolerances(cvode, options.relative_tolerance, options.absolute_tolerance),
@@ -435,25 +419,6 @@ class CvodeIntegrator {
 
     // --- CVODE callbacks: never throw across the C boundary. ---
 
-    static int rhs_callback(sunrealtype t, N_Vector y_in, N_Vector ydot_out,
-                            void* user_data) noexcept {
-      Solver& self = *static_cast<Solver*>(user_data);
-      const ConstVectorView y_view(N_VGetArrayPointer(y_in));
-      VectorView ydot_view(N_VGetArrayPointer(ydot_out));
-      try {
-        if (!self.call_rhs(t, y_view, ydot_view)) {
-          return self.recoverable_failure(t, "rhs returned false");
-        }
-      } catch (...) {
-        self.callback_exception = std::current_exception();
-        return detail::kCallbackUnrecoverable;
-      }
-      if (!ydot_view.allFinite()) {
-        return self.recoverable_failure(t, "rhs returned a non-finite ydot");
-      }
-      return detail::kCallbackSuccess;
-    }
-
     static int jacobian_callback(sunrealtype t, N_Vector y_in, N_Vector ydot_in, SUNMatrix jac_out,
                                  void* user_data, N_Vector /*tmp1*/, N_Vector /*tmp2*/,
                                  N_Vector /*tmp3*/) noexcept {
@@ -475,33 +440,8 @@ class CvodeIntegrator {
       return detail::kCallbackSuccess;
     }
 
-#if SUNDIALS_VERSION_MAJOR >= 7
-    static void keep_sundials_message(int /*line*/, const char* /*function*/, const char* /*file*/,
-                                      const char* message, SUNErrCode /*code*/, void* self,
-                                      SUNContext /*context*/) noexcept {
-      static_cast<Solver*>(self)->keep_message(message);
-    }
-#else
-    static void keep_cvode_message(int error_code, const char* /*module*/,
-                                   const char* /*function*/, char* message, void* self) noexcept {
-      // Warnings (e.g. "t + h = t") are not failures; they are not printed either.
-      if (error_code < 0) static_cast<Solver*>(self)->keep_message(message);
-    }
-#endif
 
     // --- Callback dispatch: views when the callable accepts them, else values. ---
-
-    bool call_rhs(double t, const ConstVectorView& y_view, VectorView& ydot_view) {
-      if constexpr (kRhsTakesViews) {
-        return rhs(t, y_view, ydot_view);
-      } else {
-        const Vector y_value = y_view;
-        Vector ydot_value = ydot_view;
-        const bool ok = rhs(t, y_value, ydot_value);
-        ydot_view = ydot_value;
-        return ok;
-      }
-    }
 
     bool call_jacobian(double t, const ConstVectorView& y_view, const ConstVectorView& ydot_view,
                        MatrixView& jacobian_view) {
@@ -517,26 +457,6 @@ class CvodeIntegrator {
       }
     }
 
-    // --- Failure bookkeeping (only touched on failure paths). ---
-
-    int recoverable_failure(double t, const char* reason) noexcept {
-      last_failure_time = t;
-      last_failure_reason = reason;
-      return detail::kCallbackRecoverable;
-    }
-
-    void keep_message(const char* message) noexcept {
-      try {
-        cvode_message = message != nullptr ? message : "";
-      } catch (...) {
-        // Out of memory while reporting an error: the flag alone must do.
-      }
-    }
-
-    void forget_failures() noexcept {
-      cvode_message.clear();
-      last_failure_reason = nullptr;
-    }
 
     CvodeError integration_error(int flag, double t_reached, double t_out,
                                  const CvodeOptions& options) const {
@@ -552,7 +472,7 @@ class CvodeIntegrator {
         out << ". Last callback failure: " << last_failure_reason << " at t = "
             << detail::format_time(last_failure_time) << " s";
       }
-      detail::append_cvode_message(out, cvode_message);
+      detail::append_cvode_message(out, message);
       return CvodeError(out.str(), t_reached, flag);
     }
 
@@ -582,17 +502,12 @@ class CvodeIntegrator {
     CvodeError setup_error(detail::FlagNamer namer, int flag, const char* function) const {
       std::ostringstream out;
       out << function << " failed (" << detail::flag_name(namer, flag) << ", flag " << flag << ')';
-      detail::append_cvode_message(out, cvode_message);
+      detail::append_cvode_message(out, message);
       return CvodeError(out.str(), initial_time, flag);
     }
 
     Rhs rhs;
     Jacobian jacobian;
-
-    std::exception_ptr callback_exception;  // rethrown by advance_to
-    std::string cvode_message;              // CVODE's text for the last error
-    const char* last_failure_reason = nullptr;
-    double last_failure_time = 0.0;
     double initial_time;
 
     // Declared in creation order, hence destroyed in the reverse order CVODE needs.

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <exception>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
@@ -170,6 +171,104 @@ using LinearSolverHandle =
 
 inline bool is_positive_finite(double value) { return std::isfinite(value) && value > 0.0; }
 inline bool is_nonnegative_finite(double value) { return std::isfinite(value) && value >= 0.0; }
+
+// What a wrapper's callbacks leave for it (a base of its Solver, whose address SUNDIALS holds):
+// the exception a callback threw, rethrown by advance_to; SUNDIALS' text for the last error; the
+// last recoverable failure. Only touched on failure paths.
+struct CallbackRecord {
+  std::exception_ptr callback_exception;
+  std::string message;
+  const char* last_failure_reason = nullptr;
+  double last_failure_time = 0.0;
+
+  int recoverable_failure(double t, const char* reason) noexcept {
+    last_failure_time = t;
+    last_failure_reason = reason;
+    return kCallbackRecoverable;
+  }
+  void keep_message(const char* text) noexcept {
+    try {
+      message = text != nullptr ? text : "";
+    } catch (...) {
+      // Out of memory while reporting an error: the flag alone must do.
+    }
+  }
+  void forget_failures() noexcept {
+    message.clear();
+    last_failure_reason = nullptr;
+  }
+
+  // SUNDIALS' error handlers; `self` is the CallbackRecord. Warnings (e.g. "t + h = t") are
+  // not failures; they are not printed either.
+#if SUNDIALS_VERSION_MAJOR >= 7
+  static void keep_sundials_message(int /*line*/, const char* /*function*/, const char* /*file*/,
+                                    const char* text, SUNErrCode /*code*/, void* self,
+                                    SUNContext /*context*/) noexcept {
+    static_cast<CallbackRecord*>(self)->keep_message(text);
+  }
+#else
+  static void keep_sundials_message(int error_code, const char* /*module*/, const char* /*function*/,
+                                    char* text, void* self) noexcept {
+    if (error_code < 0) static_cast<CallbackRecord*>(self)->keep_message(text);
+  }
+#endif
+};
+
+// rhs(t, y, ydot) on Eigen views of SUNDIALS' storage when it takes them, else on copies.
+template <class Vector, class Rhs>
+bool call_rhs(Rhs& rhs, double t, const Eigen::Map<const Vector>& y_view, Eigen::Map<Vector>& ydot_view) {
+  if constexpr (std::is_invocable_r_v<bool, Rhs&, double, const Eigen::Map<const Vector>&,
+                                      Eigen::Map<Vector>&>) {
+    return rhs(t, y_view, ydot_view);
+  } else {
+    const Vector y_value = y_view;
+    Vector ydot_value = ydot_view;
+    const bool ok = rhs(t, y_value, ydot_value);
+    ydot_view = ydot_value;
+    return ok;
+  }
+}
+
+// The right-hand-side callback of CVODE and ARKODE (the same C signature): user_data is a
+// Solver with a member `rhs` and CallbackRecord as a base. Never throws across the C boundary.
+template <class Vector, class Solver>
+int rhs_trampoline(sunrealtype t, N_Vector y_in, N_Vector ydot_out, void* user_data) noexcept {
+  Solver& self = *static_cast<Solver*>(user_data);
+  const Eigen::Map<const Vector> y_view(N_VGetArrayPointer(y_in));
+  Eigen::Map<Vector> ydot_view(N_VGetArrayPointer(ydot_out));
+  try {
+    if (!call_rhs<Vector>(self.rhs, t, y_view, ydot_view))
+      return self.recoverable_failure(t, "rhs returned false");
+  } catch (...) {
+    self.callback_exception = std::current_exception();
+    return kCallbackUnrecoverable;
+  }
+  if (!ydot_view.allFinite()) return self.recoverable_failure(t, "rhs returned a non-finite ydot");
+  return kCallbackSuccess;
+}
+
+// The argument checks of the wrappers' advance_to, restart and set_stop_time; `who` names the
+// function ("CvodeIntegrator::advance_to"). std::invalid_argument on failure.
+inline void check_output_time(const char* who, double t_out, double last_output, double stop_time) {
+  if (!(t_out > last_output) || !std::isfinite(t_out))
+    throw std::invalid_argument(std::string(who) + ": t_out = " + format_time(t_out) +
+                                " must be finite and greater than the last output time " +
+                                format_time(last_output));
+  if (t_out > stop_time)
+    throw std::invalid_argument(std::string(who) + ": t_out = " + format_time(t_out) +
+                                " is beyond stop_time = " + format_time(stop_time));
+}
+inline void check_restart(const char* who, double t0, bool y0_is_finite) {
+  if (!std::isfinite(t0))
+    throw std::invalid_argument(std::string(who) + ": t0 must be finite (got " + format_time(t0) + ")");
+  if (!y0_is_finite) throw std::invalid_argument(std::string(who) + ": y0 must be finite");
+}
+inline void check_stop_time(const char* who, double t_stop, double last_output) {
+  if (!(t_stop > last_output) || !std::isfinite(t_stop))
+    throw std::invalid_argument(std::string(who) + ": " + format_time(t_stop) +
+                                " must be finite and after the last output time " +
+                                format_time(last_output));
+}
 
 // A SUNContext with no MPI communicator (the argument's type changed in SUNDIALS 7).
 inline SUNContext create_context() {
