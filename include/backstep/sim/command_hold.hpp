@@ -24,6 +24,8 @@ class CommandHold {
   /// The command the plant receives now: from the last push() to the next one (before the
   /// first push, the initial command).
   double applied() const { return ring_[next_]; }
+  /// Is applied() at the limit (the actuator saturated)?
+  bool applied_at_limit() const { return std::abs(applied()) >= limit_; }
 
   /// Takes the command computed at the sample at time t (s). A non-finite command is refused
   /// with std::runtime_error naming t, before it can reach the plant.

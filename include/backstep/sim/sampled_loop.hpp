@@ -120,9 +120,9 @@ class SampledDataLoop {
   SimulationOutcome run(const StateVector& x0, const SimulationOptions& simulation, Sink&& sink,
                         BeforeSample&& before_sample) {
     simulation.validate();
-    double held = options_.initial_command;  // read by the right-hand side
-    auto rhs = [this, &held](double /*t*/, const auto& y, auto& ydot) {
-      ydot = plant_field_(StateVector(y), held);
+    CommandHold hold(options_.delay_samples, options_.command_limit, options_.initial_command);
+    auto rhs = [this, &hold](double /*t*/, const auto& y, auto& ydot) {
+      ydot = plant_field_(StateVector(y), hold.applied());
       return true;
     };
     const double h = options_.sample_period_s;
@@ -130,12 +130,12 @@ class SampledDataLoop {
       CvodeOptions cvode = simulation.cvode;
       cvode.stop_time = h;
       auto integrator = make_cvode_integrator<kStates>(rhs, 0.0, x0, cvode);
-      return run_with(integrator, held, x0, simulation, sink, before_sample);
+      return run_with(integrator, hold, x0, simulation, sink, before_sample);
     }
     ArkodeOptions arkode = arkode_options_like(simulation.cvode);
     arkode.stop_time = h;
     auto integrator = make_arkode_integrator<kStates>(rhs, 0.0, x0, arkode);
-    return run_with(integrator, held, x0, simulation, sink, before_sample);
+    return run_with(integrator, hold, x0, simulation, sink, before_sample);
   }
 
   template <class Sink>
@@ -160,14 +160,14 @@ class SampledDataLoop {
     return arkode;
   }
 
-  // The loop proper; `integrator` (CVODE's or ARKODE's) integrates the plant under `held`.
+  // The loop proper; `integrator` (CVODE's or ARKODE's) integrates the plant under the command
+  // `hold` applies.
   template <class Integrator, class Sink, class BeforeSample>
-  SimulationOutcome run_with(Integrator& integrator, double& held, const StateVector& x0,
+  SimulationOutcome run_with(Integrator& integrator, CommandHold& hold, const StateVector& x0,
                              const SimulationOptions& simulation, Sink& sink,
                              BeforeSample& before_sample) {
     SimulationOutcome outcome;
     const double h = options_.sample_period_s;
-    CommandHold hold(options_.delay_samples, options_.command_limit, options_.initial_command);
     Vector y = x0;
     // Q up to the last sample, and its integrand just after that sample.
     double dissipation_at_sample = 0.0, rate_after_sample = 0.0, t_last_sample = 0.0;
@@ -187,7 +187,7 @@ class SampledDataLoop {
       snapshot.t = t_out;
       snapshot.x = y;
       snapshot.dissipation_integral = dissipation_until(t_out);
-      snapshot.applied_command = held;
+      snapshot.applied_command = hold.applied();
       sink(static_cast<const Snapshot&>(snapshot), static_cast<const DiscreteController&>(controller_));
       outcome.last_output_time = t_out;
     };
@@ -210,7 +210,7 @@ class SampledDataLoop {
           before_sample();
           advance(t_sample);
           dissipation_at_sample = dissipation_until(t_sample);  // with the old estimates
-          take_sample(t_sample, y, hold, held, snapshot);
+          take_sample(t_sample, y, hold, snapshot);
           t_last_sample = t_sample;
           rate_after_sample = dissipation_rate(t_sample, y);
           if (next_sample > 0) integrator.restart(t_sample, y);
@@ -244,8 +244,7 @@ class SampledDataLoop {
     }
   }
 
-  void take_sample(double t, const StateVector& x, CommandHold& hold, double& held,
-                   Snapshot& snapshot) {
+  void take_sample(double t, const StateVector& x, CommandHold& hold, Snapshot& snapshot) {
     for (int i = 0; i < n; ++i) {
       if (std::abs(x(i)) > state_limit_(i)) {
         std::ostringstream message;
@@ -258,7 +257,6 @@ class SampledDataLoop {
     const double computed = controller_.sample(t, snapshot.measured);
     hold.push(t, computed);
     snapshot.computed_command = computed;
-    held = hold.applied();
   }
 
   DiscreteController controller_;

@@ -65,7 +65,6 @@ class SampledModularController {
         identifier_(std::move(identifier)),
         filter_(std::move(filter)),
         period_(sampling.sample_period_s),
-        command_limit_(sampling.command_limit),
         model_limit_(model_limit),
         hold_(sampling.delay_samples, sampling.command_limit, sampling.initial_command) {
     sampling.validate();
@@ -91,7 +90,7 @@ class SampledModularController {
   /// t_{k−1}, then the law computes u with the new estimates. Returns u.
   double sample(double t, const StateVector& measured) {
     const double applied = hold_.applied();  // over the period that ends now
-    identifier_.update(measured, applied, period_, informative(measured, applied));
+    identifier_.update(measured, applied, period_, informative(measured));
     adopt_estimates();
     const StateVector& state = filter_ ? filter_->correct(measured) : measured;
     controller_.evaluate(state, theta_hat_, rho_hat_, t, last_);
@@ -117,8 +116,8 @@ class SampledModularController {
   double sample_period_s() const { return period_; }
 
  private:
-  bool informative(const StateVector& measured, double applied) const {
-    if (std::abs(applied) >= command_limit_) return false;
+  bool informative(const StateVector& measured) const {
+    if (hold_.applied_at_limit()) return false;
     const auto& sensors = identifier_.options().measured;
     for (int i = 0; i < n; ++i)
       if (sensors[i] && std::abs(measured(i)) >= model_limit_(i)) return false;
@@ -134,7 +133,6 @@ class SampledModularController {
   Identifier identifier_;
   std::optional<Filter> filter_;
   double period_;
-  double command_limit_;
   StateVector model_limit_;
   CommandHold hold_;  // what the plant receives: the loop's delay and limit
   ThetaVector theta_hat_;
