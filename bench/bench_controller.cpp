@@ -19,6 +19,8 @@
 #include "backstep/ehss/model.hpp"
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/sim/kalman_filter.hpp"
+#include "backstep/sim/sampled_modular_controller.hpp"
 #include "backstep/sim/trace.hpp"
 #include "ehss_sine_case.hpp"
 #include "heap_counter.hpp"
@@ -113,6 +115,37 @@ void BM_EhssStep_CasadiGenerated(benchmark::State& state) {
 }
 BENCHMARK(BM_EhssStep_CasadiGenerated);
 
+// ---- the robust and modular designs' laws at the same state ----
+
+// The robust design's gains (damping, projection; its box holds the mid-run estimates) and the
+// modular design's (damping, Γ = 0, γ = 0), as run_ehss_simulation builds them.
+const FastController::Gains& robust_gains() {
+  static const FastController::Gains gains =
+      sim::robust_design_gains(sine_case().scenario.c, 1.0, sine_case().nominal);
+  return gains;
+}
+const FastController::Gains& modular_gains() {
+  static const FastController::Gains gains = sim::modular_design_gains(sine_case().scenario.c);
+  return gains;
+}
+
+// state.range(0) = 0: the generated law FastController picks for the gains; 1: the dual path.
+template <const FastController::Gains& (*Gains)()>
+void run_design_steps(benchmark::State& state) {
+  const EhssSineCase& ehss = sine_case();
+  if (state.range(0) == 0) {
+    const FastController fast(ehss.model, ehss.reference, Gains());
+    if (!fast.uses_generated_law()) state.SkipWithError("the generated law was not chosen");
+    run_controller_steps(state, fast);
+  } else {
+    run_controller_steps(state, GenericEhssController(ehss.model, ehss.reference, Gains()));
+  }
+}
+void BM_EhssStep_Robust(benchmark::State& state) { run_design_steps<robust_gains>(state); }
+BENCHMARK(BM_EhssStep_Robust)->Arg(0)->Arg(1)->ArgName("dual");
+void BM_EhssStep_Modular(benchmark::State& state) { run_design_steps<modular_gains>(state); }
+BENCHMARK(BM_EhssStep_Modular)->Arg(0)->Arg(1)->ArgName("dual");
+
 // ---- the modular design's identifier: one sample's update at the same state ----
 
 // ParameterIdentifier<ControllerModel>::update (filters, 9-parameter recursive least squares over
@@ -120,14 +153,14 @@ BENCHMARK(BM_EhssStep_CasadiGenerated);
 // the state alternates between two nearby points so the filters and the covariance keep moving.
 // state.range(0) = 0: every state measured, recursive least squares; 1: the drive's sensors
 // x_L, P_L, x_v with their σ, the bias-compensated estimator on relative-degree-two filters.
-void BM_EhssIdentifierUpdate(benchmark::State& state) {
-  using Identifier = ParameterIdentifier<ehss::ControllerModel>;
-  const bool drive_sensors = state.range(0) == 1;
+using EhssIdentifier = ParameterIdentifier<ehss::ControllerModel>;
+
+EhssIdentifier::Options identifier_options(bool drive_sensors) {
   const EhssSineCase& ehss = sine_case();
-  const ehss::ControllerModel::Parameters nominal = ehss.model.nominal_parameters();
-  Identifier::ParameterVector magnitude;
+  const ehss::ControllerModel::Parameters& nominal = ehss.nominal;
+  EhssIdentifier::ParameterVector magnitude;
   magnitude << nominal.theta.cwiseAbs(), nominal.b.cwiseAbs();
-  Identifier::Options options;
+  EhssIdentifier::Options options;
   options.filter_rate = 300.0;
   options.prior_sd = 0.3 * magnitude;
   options.drift_intensity = 1e-6 * magnitude.cwiseAbs2();
@@ -140,7 +173,12 @@ void BM_EhssIdentifierUpdate(benchmark::State& state) {
     options.sensor_sd = ehss.model.to_model(backstep::sim::default_sensor_noise(ehss.model.nominal())).cwiseAbs();
     options.drift_intensity.setZero();
   }
-  Identifier identifier(ehss.model, options, nominal);
+  return options;
+}
+
+void BM_EhssIdentifierUpdate(benchmark::State& state) {
+  const EhssSineCase& ehss = sine_case();
+  EhssIdentifier identifier(ehss.model, identifier_options(state.range(0) == 1), ehss.nominal);
   const ControllerInputs& in = mid_sine_run_inputs();
   const ehss::ControllerModel::State a = in.x, b = in.x * (1.0 + 1e-4);
   identifier.update(a, 0.1, 2e-4);
@@ -154,6 +192,53 @@ void BM_EhssIdentifierUpdate(benchmark::State& state) {
   report_heap_allocations_per_step(state, allocations_before);
 }
 BENCHMARK(BM_EhssIdentifierUpdate)->Arg(0)->Arg(1);
+
+// ---- one sample of the modular design as a drive runs it ----
+
+// SampledModularController::sample at 5 kHz on the drive's sensors x_L, P_L, x_v: the
+// identifier's update, the Kalman filter's correction and prediction (the robust design's
+// process noise, the default sensors' σ) and the law. state.range(0) = 0: the generated law
+// (FastController picks ModularLaw); 1: the dual path. The measurement alternates between two
+// nearby states so that nothing settles.
+template <class Controller>
+void run_modular_samples(benchmark::State& state, const Controller& controller) {
+  const EhssSineCase& ehss = sine_case();
+  constexpr double kPeriod_s = 2e-4;
+  const auto identifier_settings = identifier_options(/*drive_sensors=*/true);
+  sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>::Options filter;
+  filter.measurement_sd = identifier_settings.sensor_sd;
+  filter.initial_sd = filter.measurement_sd;
+  filter.measured = identifier_settings.measured;
+  const sim::EhssRobustTuning tuning;
+  for (int i = 0; i < 5; ++i) filter.process_noise_intensity(i) = tuning.process_noise[i];
+  sim::SampledDataOptions sampling;
+  sampling.sample_period_s = kPeriod_s;
+  const ControllerInputs& in = mid_sine_run_inputs();
+  sim::SampledModularController<Controller> dsp(
+      controller, EhssIdentifier(ehss.model, identifier_settings, ehss.nominal), sampling,
+      sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>(ehss.model, filter, in.x));
+  const ehss::ControllerModel::State a = in.x, b = in.x * (1.0 + 1e-4);
+  double t = in.t;
+  bool flip = false;
+  const std::uint64_t allocations_before = heap_allocations();
+  for (auto _ : state) {
+    flip = !flip;
+    t += kPeriod_s;
+    benchmark::DoNotOptimize(dsp.sample(t, flip ? b : a));
+  }
+  report_heap_allocations_per_step(state, allocations_before);
+}
+void BM_EhssModularSample(benchmark::State& state) {
+  const EhssSineCase& ehss = sine_case();
+  if (state.range(0) == 0) {
+    const FastController fast(ehss.model, ehss.reference, modular_gains());
+    if (fast.law() != FastController::Law::modular) state.SkipWithError("the generated law was not chosen");
+    run_modular_samples(state, fast);
+  } else {
+    run_modular_samples(state, GenericEhssController(ehss.model, ehss.reference, modular_gains()));
+  }
+}
+BENCHMARK(BM_EhssModularSample)->Arg(0)->Arg(1)->ArgName("dual");
 
 // ---- the closed-loop vector field at the same state ----
 

@@ -9,6 +9,9 @@
 #     [NAMESPACE my::generated]     # namespace of the struct (default: backstep_generated)
 #     [INSTANCE "my::Plant{2.0}"]   # expression of the plant instance (default: CLASS{})
 #     [GAMMA diagonal|full]         # Γ input: its diagonal (default) or the full symmetric matrix
+#     [DAMPING]                     # nonlinear damping κ_w, κ_θ, κ_x as inputs
+#     [PROJECTION]                  # projection onto box bounds of the estimates as inputs
+#     [NO_ADAPTATION]               # Γ = 0, γ = 0 built in: the modular design's law
 #     [TRACE_STATE 0.1 0 ...]       # state at which comparisons in the plant are decided (default 0)
 #     [INCLUDE_DIRECTORIES dir...]) # more include directories the plant header needs
 #
@@ -20,7 +23,7 @@
 # directory: #include "<NAME>.hpp". Defines the cache-free variable <NAME>_GENERATOR (the
 # generator target's name).
 function(backstep_generate_controller)
-  cmake_parse_arguments(ARG "" "TARGET;PLANT;CLASS;NAME;NAMESPACE;INSTANCE;GAMMA"
+  cmake_parse_arguments(ARG "DAMPING;PROJECTION;NO_ADAPTATION" "TARGET;PLANT;CLASS;NAME;NAMESPACE;INSTANCE;GAMMA"
                         "TRACE_STATE;INCLUDE_DIRECTORIES" ${ARGN})
   foreach(required TARGET PLANT CLASS NAME)
     if(NOT ARG_${required})
@@ -86,6 +89,16 @@ function(backstep_generate_controller)
   endif()
 
   set(arguments --output "${header}" --namespace "${ARG_NAMESPACE}" --name "${ARG_NAME}" --gamma ${ARG_GAMMA})
+  foreach(option DAMPING PROJECTION NO_ADAPTATION)
+    if(ARG_${option})
+      string(TOLOWER "${option}" flag)
+      string(REPLACE "_" "-" flag "${flag}")
+      list(APPEND arguments --${flag})
+    endif()
+  endforeach()
+  if(ARG_PROJECTION AND ARG_NO_ADAPTATION)
+    message(FATAL_ERROR "backstep_generate_controller: PROJECTION needs adaptation (not NO_ADAPTATION)")
+  endif()
   if(ARG_TRACE_STATE)
     string(REPLACE ";" "," trace_state "${ARG_TRACE_STATE}")
     list(APPEND arguments --trace-state "${trace_state}")

@@ -65,6 +65,14 @@ backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plant
   CLASS backstep::test::EhssShaped NAME EhssShapedLaw GAMMA full)
 backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
   CLASS backstep::test::FourthOrderUnknown NAME FourthOrderUnknownLaw GAMMA full)
+# With the generic controller's options: damping and projection (diagonal Γ: Θ and ϱ bounds;
+# full Γ: ϱ bounds), and the modular design's law (damping, no adaptation).
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS backstep::test::EhssShaped NAME EhssShapedOptionsLaw DAMPING PROJECTION)
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS backstep::test::FourthOrderUnknown NAME FourthOrderUnknownOptionsLaw GAMMA full DAMPING PROJECTION)
+backstep_generate_controller(TARGET test_generated_controller PLANT ${test_plants}
+  CLASS "backstep::test::ParametricChain<4>" NAME Chain4ModularLaw DAMPING NO_ADAPTATION)
 backstep_generate_controller(TARGET test_generated_controller
   PLANT ${CMAKE_CURRENT_SOURCE_DIR}/guarded_plant.hpp CLASS backstep::test::GuardedPlant
   NAME GuardedPlantLaw)

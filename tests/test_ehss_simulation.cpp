@@ -393,10 +393,40 @@ TEST(EhssRobustDesign, ContinuousRunKeepsTheEstimatesInsideTheBox) {
   EXPECT_LE(r.max_abs_error_m, 1e-3);
 }
 
-TEST(EhssRobustDesign, ClosedFormPathRefusesTheRobustGains) {
-  const ehss::ControllerModel model(ehss::PhysicalParameters::thesis_table_4_2().nominal(), ehss::Scaling{});
-  const EhssGains gains = robust_design_gains({100, 100, 50, 50, 50}, 1.0, model.nominal_parameters());
-  EXPECT_THROW(ehss::FastController(model, model_reference(EhssCase::step, 0.1), gains), std::invalid_argument);
+// The robust (continuous) and modular (5 kHz, noise) designs run on their generated laws by
+// default, and the dual path gives the same run: x_L of every row within 1e-9 m (the two laws
+// agree to ~1e-13; the integrators' adaptive steps amplify that to ~4e-11 m here). Without
+// the position sensor's quantization: a difference of 1e-13 can flip a 1 µm quantum, after
+// which the two runs are different noisy runs (2e-6 m apart by 0.3 s).
+TEST(EhssGeneratedLaws, RobustAndModularDesignsRunOnGeneratedCodeLikeTheDualPath) {
+  EhssScenario robust = EhssScenario::defaults(EhssCase::step);
+  robust.design = EhssDesign::robust;
+  robust.simulation.duration_s = 0.3;
+  EhssScenario modular = EhssScenario::defaults(EhssCase::sine);
+  modular.design = EhssDesign::modular;
+  modular.sampling.sample_rate_hz = 5000.0;
+  modular.sampling.noise = true;
+  modular.sampling.position_resolution_m = 0.0;
+  modular.simulation.duration_s = 0.3;
+  for (EhssScenario s : {robust, modular}) {
+    MemoryTrace generated_trace, dual_trace;
+    const EhssRunResult generated = run_ehss_simulation(s, generated_trace);
+    s.controller_path = ControllerPath::dual_numbers;
+    const EhssRunResult dual = run_ehss_simulation(s, dual_trace);
+    ASSERT_TRUE(generated.outcome.completed) << generated.outcome.failure;
+    ASSERT_TRUE(dual.outcome.completed) << dual.outcome.failure;
+    EXPECT_TRUE(generated.generated_law);
+    EXPECT_FALSE(dual.generated_law);
+    ASSERT_EQ(generated_trace.rows().size(), dual_trace.rows().size());
+    const std::size_t x = generated_trace.column("x_L");
+    double worst = 0.0;
+    for (std::size_t k = 0; k < generated_trace.rows().size(); ++k)
+      worst = std::max(worst, std::abs(generated_trace.rows()[k][x] - dual_trace.rows()[k][x]));
+    EXPECT_LE(worst, 1e-9) << (s.design == EhssDesign::robust ? "robust" : "modular");
+    char text[32];
+    std::snprintf(text, sizeof text, "%.3e", worst);
+    RecordProperty(s.design == EhssDesign::robust ? "robust_worst_x_L_m" : "modular_worst_x_L_m", text);
+  }
 }
 
 // ---- the modular design ----

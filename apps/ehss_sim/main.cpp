@@ -825,13 +825,13 @@ int run_command_line(int argc, char** argv) {
     }
   }
   const auto& stats = result.outcome.statistics;
-  // The robust and modular designs always run on the dual-number core.
+  const char* design = scenario.design == backstep::sim::EhssDesign::robust    ? "robust design"
+                       : scenario.design == backstep::sim::EhssDesign::modular ? "modular design"
+                                                                               : "thesis design";
   const std::string controller_label =
-      scenario.controller_kind == backstep::sim::EhssControllerKind::pid ? "PID controller"
-      : scenario.design == backstep::sim::EhssDesign::robust            ? "robust design (dual-number core)"
-      : scenario.design == backstep::sim::EhssDesign::modular           ? "modular design (dual-number core)"
-      : scenario.controller_path == ControllerPath::dual_numbers        ? "dual controller"
-                                                                        : "closed-form controller";
+      scenario.controller_kind == backstep::sim::EhssControllerKind::pid
+          ? std::string("PID controller")
+          : std::string(design) + (result.generated_law ? " (closed form)" : " (dual-number core)");
   const bool arkode = scenario.sampling.sampled() &&
                       scenario.sampling.integrator == backstep::sim::PieceIntegrator::arkode;
   std::fprintf(stderr,

@@ -52,7 +52,8 @@ class SimulationResult:
     see docs/python.md) to a NumPy array, or is a pandas DataFrame when asked for. ``metrics``:
     max_abs_error_m, rms_error_m, final_abs_error_m, peak_abs_u_m, peak_abs_load_pressure_pa,
     settling_time_s (step; None for the sine), rms_error_after_2s_m (None for runs shorter than
-    2 s), rows, wall_time_s. ``statistics``: CVODE's counters (steps, rhs_evaluations, ...).
+    2 s), rows, wall_time_s, generated_law (the law ran on generated code). ``statistics``:
+    CVODE's counters (steps, rhs_evaluations, ...).
     ``modes``: the linearized loop's modes every 10 ms (``modes=True``), else None.
     ``estimates``: the modular design's identified parameters at the end of the run, per unit,
     by name (theta1 ... theta6, b2, b3, b5): value, sd, truth (the simulated rig's), at_bound;

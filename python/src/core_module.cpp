@@ -104,6 +104,7 @@ py::dict metrics_dict(const EhssRunResult& r) {
   d["rms_error_after_2s_m"] = real_or_none(r.rms_error_after_2s_m);
   d["rows"] = r.rows;
   d["wall_time_s"] = r.wall_time_s;
+  d["generated_law"] = r.generated_law;
   return d;
 }
 

@@ -92,16 +92,14 @@ EhssRunResult run_sampled_loop(const EhssScenario& s, const Controller& controll
   const ehss::ControllerModel::Parameters nominal = model.nominal_parameters();
   sim::SampledTuningController<Controller> dsp(controller, nominal.extended_theta(), nominal.rho(),
                                                1.0 / s.sampling.sample_rate_hz);
-  if constexpr (std::is_same_v<Controller, GenericController>) {
-    if (s.design == EhssDesign::modular) {
-      std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
-      if (s.modular.state_filter) filter.emplace(make_filter(s, model));
-      return run_sampled_dsp(s, controller,
-                             sim::SampledModularController<Controller>(controller, detail::make_ehss_identifier(s, model),
-                                                                       make_sampled_options(s, model), std::move(filter),
-                                                                       detail::ehss_model_limit(s, model)),
-                             model, generic, sink);
-    }
+  if (s.design == EhssDesign::modular) {
+    std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
+    if (s.modular.state_filter) filter.emplace(make_filter(s, model));
+    return run_sampled_dsp(s, controller,
+                           sim::SampledModularController<Controller>(controller, detail::make_ehss_identifier(s, model),
+                                                                     make_sampled_options(s, model), std::move(filter),
+                                                                     detail::ehss_model_limit(s, model)),
+                           model, generic, sink);
   }
   // The filter estimates what the sensors do not read (the robust design always filters).
   if (s.design == EhssDesign::robust || !every_sensor(s.sampling.sensors))

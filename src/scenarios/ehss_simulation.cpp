@@ -23,8 +23,11 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
     return s.sampling.sampled() ? runner::run_sampled(s, controller, model, generic, sink)
                                 : runner::run_continuous(s, controller, model, generic, sink);
   };
-  if (s.controller_path == ControllerPath::dual_numbers || s.design != EhssDesign::thesis) return run(generic);
-  return run(ehss::FastController(model, reference, gains));
+  if (s.controller_path == ControllerPath::dual_numbers) return run(generic);
+  const ehss::FastController fast(model, reference, gains);
+  EhssRunResult result = run(fast);
+  result.generated_law = fast.uses_generated_law();
+  return result;
 }
 
 }  // namespace backstep::sim

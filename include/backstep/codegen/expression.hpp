@@ -31,12 +31,15 @@ namespace backstep::codegen {
 /// Operations of the DAG. Unary operations use operand a; binary ones a and b.
 enum class Op : std::uint8_t {
   constant, input,
-  add, sub, mul, div, pow, atan2, hypot, copysign,
+  add, sub, mul, div, pow, atan2, hypot, copysign, outward,
   neg, sqrt, cbrt, exp, expm1, log, log1p, log2, log10, sin, cos, tan, asin, acos, atan,
   sinh, cosh, tanh, erf, abs, unit_sign  // unit_sign(a) = copysign(1, a)
 };
+// outward(d, v) = 1 if d >= 0 and v > 0, else 0, with zero derivative: the switch of Yao's
+// projection (an estimate d at or past a bound moving further out at rate v), decided at run
+// time, not at the trace point.
 
-inline bool is_binary(Op op) { return op >= Op::add && op <= Op::copysign; }
+inline bool is_binary(Op op) { return op >= Op::add && op <= Op::outward; }
 
 /// One node: an operation on earlier nodes (ids are topologically ordered), a constant, or an
 /// input (index into Graph::input_names()).
@@ -181,6 +184,7 @@ inline double evaluate_op(Op op, double a, double b) {
     case Op::atan2: return std::atan2(a, b);
     case Op::hypot: return std::hypot(a, b);
     case Op::copysign: return std::copysign(a, b);
+    case Op::outward: return a >= 0.0 && b > 0.0 ? 1.0 : 0.0;
     case Op::neg: return -a;
     case Op::sqrt: return std::sqrt(a);
     case Op::cbrt: return std::cbrt(a);
@@ -326,6 +330,7 @@ inline std::pair<int, int> Graph::local_partials(int id) {
     case Op::erf: return {mul(c(1.12837916709551257390), un(Op::exp, un(Op::neg, mul(a, a)))), kZero};
     case Op::abs: return {un(Op::unit_sign, a), kZero};
     case Op::unit_sign: return {kZero, kZero};
+    case Op::outward: return {kZero, kZero};  // piecewise constant
     case Op::copysign:  // |a| sgn(b): b enters only through its sign
       return {mul(un(Op::unit_sign, a), un(Op::unit_sign, b)), kZero};
     case Op::pow:  // a^b: b a^(b-1), a^b log a (not formed for a constant exponent)
@@ -463,6 +468,8 @@ inline Expr pow(const Expr& a, const Expr& b) { return detail::apply(Op::pow, a,
 inline Expr atan2(const Expr& y, const Expr& x) { return detail::apply(Op::atan2, y, x); }
 inline Expr hypot(const Expr& x, const Expr& y) { return detail::apply(Op::hypot, x, y); }
 inline Expr copysign(const Expr& a, const Expr& b) { return detail::apply(Op::copysign, a, b); }
+/// 1 where `distance` ≥ 0 and `rate` > 0, else 0, decided at run time (derivative 0).
+inline Expr outward(const Expr& distance, const Expr& rate) { return detail::apply(Op::outward, distance, rate); }
 /// fmin/fmax select an argument: the choice at the trace point, guarded.
 inline Expr fmin(const Expr& a, const Expr& b) { return b < a ? b : a; }
 inline Expr fmax(const Expr& a, const Expr& b) { return b > a ? b : a; }

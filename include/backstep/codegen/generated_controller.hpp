@@ -3,11 +3,12 @@
 // (n, q, r, StateVector..., Gains, Output, evaluate, gains, plant, reference), so ClosedLoop,
 // SampledTuningController and the benchmarks take either.
 //
-// It covers the plain law: gains with nonlinear damping or finite estimate bounds are refused
-// (TuningFunctionController implements those), and so is a non-diagonal Γ when the law was
-// generated for a diagonal one. The law folds in the constants of the plant instance it was
-// generated from; the constructor compares β_i, φ_i of the given plant with the values the
-// generator recorded (Law::kProbe*) and refuses a different plant.
+// It takes the gains the law was generated for: nonlinear damping only if Law::kDamping, finite
+// estimate bounds only if Law::kProjection, nonzero Γ, γ only if Law::kAdaptation, a
+// non-diagonal Γ only if Law::kFullGamma (TuningFunctionController implements them all). The
+// law folds in the constants of the plant instance it was generated from; the constructor
+// compares β_i, φ_i of the given plant with the values the generator recorded (Law::kProbe*)
+// and refuses a different plant.
 #pragma once
 
 #include <array>
@@ -77,29 +78,50 @@ class GeneratedController {
   using Gains = typename Generic::Gains;
   using Output = typename Generic::Output;
 
-  /// Throws std::invalid_argument for gains TuningFunctionController refuses, for damping or
-  /// bounds, for a non-diagonal Γ with a diagonal law, and for a plant other than the law's.
+  /// Throws std::invalid_argument for gains TuningFunctionController refuses, for gains the law
+  /// was not generated for (see above), and for a plant other than the law's.
   GeneratedController(Plant plant, Reference reference, const Gains& gains)
       : plant_(std::move(plant)), reference_(std::move(reference)), gains_(gains) {
     (void)Generic(plant_, reference_, gains_);  // validates the gains
-    if (gains_.uses_damping() || gains_.uses_projection())
-      throw std::invalid_argument(
-          "GeneratedController: nonlinear damping and estimate bounds need the generic controller "
-          "(TuningFunctionController); the generated law is the plain one");
-    if (!Law::kFullGamma && !gains_.Gamma.isDiagonal(0.0))
-      throw std::invalid_argument(
-          "GeneratedController: Gamma must be diagonal (the law was generated with --gamma diagonal)");
+    if (const std::string problem = unsupported_gains(gains_); !problem.empty())
+      throw std::invalid_argument("GeneratedController: " + problem);
     if (const std::string problem = plant_mismatch<Law>(plant_); !problem.empty())
       throw std::invalid_argument("GeneratedController: not the plant the law was generated from: " + problem);
-    for (int i = 0; i < n; ++i) c_[i] = gains_.c(i);
+    for (int i = 0; i < n; ++i) {
+      c_[i] = gains_.c(i);
+      kappa_w_[i] = gains_.kappa_w(i);
+      kappa_theta_[i] = gains_.kappa_theta(i);
+      kappa_x_[i] = gains_.kappa_x(i);
+    }
     for (int j = 0; j < q; ++j) {
       if constexpr (Law::kFullGamma) {
         for (int l = 0; l < q; ++l) gamma_matrix_[j * q + l] = gains_.Gamma(j, l);
       } else {
         gamma_matrix_[j] = gains_.Gamma(j, j);
       }
+      theta_min_[j] = gains_.bounds.theta_min(j);
+      theta_max_[j] = gains_.bounds.theta_max(j);
     }
-    for (int k = 0; k < r; ++k) gamma_[k] = gains_.gamma(k);
+    for (int k = 0; k < r; ++k) {
+      gamma_[k] = gains_.gamma(k);
+      rho_min_[k] = gains_.bounds.rho_min(k);
+      rho_max_[k] = gains_.bounds.rho_max(k);
+    }
+  }
+
+  /// Why `gains` (valid for TuningFunctionController) need another law than Law, or empty.
+  static std::string unsupported_gains(const Gains& gains) {
+    if (gains.uses_damping() && !Law::kDamping)
+      return "the law was generated without nonlinear damping (generate it with DAMPING, or use "
+             "TuningFunctionController)";
+    if (gains.uses_projection() && !Law::kProjection)
+      return "the law was generated without projection (generate it with PROJECTION, or use "
+             "TuningFunctionController)";
+    if (!Law::kAdaptation && (!gains.Gamma.isZero(0.0) || !gains.gamma.isZero(0.0)))
+      return "the law was generated without adaptation (NO_ADAPTATION): Gamma and gamma must be zero";
+    if (!Law::kFullGamma && !gains.Gamma.isDiagonal(0.0))
+      return "Gamma must be diagonal (the law was generated with GAMMA diagonal)";
+    return {};
   }
 
   const Plant& plant() const { return plant_; }
@@ -115,8 +137,10 @@ class GeneratedController {
     Generic::check_estimates(rho_hat, t, "GeneratedController");
     const std::array<double, n + 1> yr = reference_derivatives<n>(reference_, t);
     const int failed = Law::evaluate(x.data(), theta_hat.data(), rho_hat.data(), yr.data(), c_.data(),
-                                     gamma_matrix_.data(), gamma_.data(), &out.u, out.theta_hat_dot.data(),
-                                     out.rho_hat_dot.data(), out.z.data());
+                                     gamma_matrix_.data(), gamma_.data(), kappa_w_.data(), kappa_theta_.data(),
+                                     kappa_x_.data(), theta_min_.data(), theta_max_.data(), rho_min_.data(),
+                                     rho_max_.data(), &out.u, out.theta_hat_dot.data(), out.rho_hat_dot.data(),
+                                     out.z.data());
     if (failed != 0) throw_guard(failed, t);
     Generic::check_result(out, t, "GeneratedController");
   }
@@ -138,9 +162,10 @@ class GeneratedController {
   Plant plant_;
   Reference reference_;
   Gains gains_;
-  std::array<double, n> c_{};
+  std::array<double, n> c_{}, kappa_w_{}, kappa_theta_{}, kappa_x_{};
   std::array<double, Law::kGammaInputs> gamma_matrix_{};
-  std::array<double, r> gamma_{};
+  std::array<double, q> theta_min_{}, theta_max_{};
+  std::array<double, r> gamma_{}, rho_min_{}, rho_max_{};
 };
 
 }  // namespace backstep::codegen

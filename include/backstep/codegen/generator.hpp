@@ -73,7 +73,8 @@ GeneratedHeader generate_header(const Plant& plant, const LawOptions& options, c
 
 /// Command line of a generator program for one plant class:
 ///     <program> --output FILE --namespace NS --name STRUCT [--gamma diagonal|full]
-///               [--trace-state x0,x1,...] [--check]
+///               [--damping] [--projection] [--no-adaptation] [--trace-state x0,x1,...] [--check]
+/// (--damping, --projection, --no-adaptation: LawOptions::damping, projection, !adaptation)
 /// Writes FILE (only when its content changes), or with --check compares it and fails when it
 /// differs. Exit status: 0 done, 1 FILE differs (--check) or cannot be written, 2 bad usage or
 /// the derivation failed. `plant_name` is the class's name, for the header's comment.
@@ -83,7 +84,7 @@ int generator_main(int argc, char** argv, const Plant& plant, const char* plant_
   auto usage = [&](const std::string& problem) {
     std::cerr << program << ": " << problem << "\nusage: " << program
               << " --output FILE --namespace NS --name STRUCT [--gamma diagonal|full]"
-                 " [--trace-state x0,x1,...] [--check]\n";
+                 " [--damping] [--projection] [--no-adaptation] [--trace-state x0,x1,...] [--check]\n";
     return 2;
   };
   std::string output, namespace_name, struct_name;
@@ -125,6 +126,12 @@ int generator_main(int argc, char** argv, const Plant& plant, const char* plant_
       }
       if (options.trace_state.size() != static_cast<std::size_t>(Plant::n))
         return usage("--trace-state needs " + std::to_string(Plant::n) + " numbers (the plant's n)");
+    } else if (arg == "--damping") {
+      options.damping = true;
+    } else if (arg == "--projection") {
+      options.projection = true;
+    } else if (arg == "--no-adaptation") {
+      options.adaptation = false;
     } else if (arg == "--check") {
       check = true;
     } else {

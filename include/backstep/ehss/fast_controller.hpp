@@ -1,20 +1,26 @@
 // The EHSS tuning-function controller in closed form: the same law as
 // TuningFunctionController<ControllerModel, AnyReference> (u, dΘ̂/dt, dϱ̂/dt, z), generated from
-// ControllerModel itself by the generic generator (codegen/, tools/backstep_codegen/) into
-// detail/tuning_law_generated.hpp; GeneratedCode.EhssLawIsUpToDate checks that header against
-// the generator. Γ must be diagonal (the per-parameter normalization the EHSS uses); damping and
-// estimate bounds are refused, as the generated law is the plain one.
+// ControllerModel itself by the generic generator (codegen/, tools/backstep_codegen/) into three
+// laws, one per design's options (detail/*_generated.hpp; GeneratedCode.EhssLawIsUpToDate.*
+// checks them against the generator):
+//   TuningLaw         the plain law (thesis design),
+//   RobustTuningLaw   with nonlinear damping and projection (robust design),
+//   ModularLaw        with nonlinear damping, Γ = 0 and γ = 0 built in (modular design).
+// The constructor takes the cheapest law that implements the gains. Γ must be diagonal (the
+// per-parameter normalization the EHSS uses).
 //
-// The generated law folds in the default model's constants (thesis nominal parameters,
+// The generated laws fold in the default model's constants (thesis nominal parameters,
 // Scaling{}). A model with other nominal parameters or scaling is run by the dual-number path
 // instead (same law, same interface; only slower).
 #pragma once
 
-#include <optional>
 #include <stdexcept>
 #include <utility>
+#include <variant>
 
 #include "backstep/codegen/generated_controller.hpp"
+#include "backstep/ehss/detail/modular_law_generated.hpp"
+#include "backstep/ehss/detail/robust_law_generated.hpp"
 #include "backstep/ehss/detail/tuning_law_generated.hpp"
 #include "backstep/ehss/model.hpp"
 #include "backstep/reference.hpp"
@@ -26,6 +32,8 @@ class FastController {
  public:
   using Generic = TuningFunctionController<ControllerModel, AnyReference>;
   using Generated = codegen::GeneratedController<detail::TuningLaw, ControllerModel, AnyReference>;
+  using GeneratedRobust = codegen::GeneratedController<detail::RobustTuningLaw, ControllerModel, AnyReference>;
+  using GeneratedModular = codegen::GeneratedController<detail::ModularLaw, ControllerModel, AnyReference>;
   using PlantDescription = ControllerModel;
   static constexpr int n = Generic::n;
   static constexpr int p = Generic::p;
@@ -38,30 +46,19 @@ class FastController {
   using Gains = Generic::Gains;
   using Output = Generic::Output;
 
+  /// Which implementation evaluates the law.
+  enum class Law { generic, plain, robust, modular };
+
+  /// Throws std::invalid_argument for gains TuningFunctionController refuses and for a
+  /// non-diagonal Γ.
   FastController(ControllerModel model, AnyReference reference, const Gains& gains)
-      : model_(std::move(model)), reference_(std::move(reference)), gains_(gains) {
-    (void)Generic(model_, reference_, gains_);  // the generic constructor validates the gains
-    if (!gains_.Gamma.isDiagonal(0.0))
-      throw std::invalid_argument("ehss::FastController: Gamma must be diagonal");
-    if (gains_.uses_damping() || gains_.uses_projection())
-      throw std::invalid_argument(
-          "ehss::FastController: nonlinear damping and estimate bounds need the generic controller "
-          "(TuningFunctionController); the closed form implements the plain law");
-    if (codegen::plant_mismatch<detail::TuningLaw>(model_).empty()) {
-      generated_.emplace(model_, reference_, gains_);
-    } else {
-      generic_.emplace(model_, reference_, gains_);
-    }
-  }
+      : model_(std::move(model)), reference_(std::move(reference)), gains_(gains),
+        law_(choose_law(model_, reference_, gains_)) {}
 
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                 double t, Output& out) const {
     model_.check_domain(x);
-    if (generated_) {
-      generated_->evaluate(x, theta_hat, rho_hat, t, out);
-    } else {
-      generic_->evaluate(x, theta_hat, rho_hat, t, out);
-    }
+    std::visit([&](const auto& law) { law.evaluate(x, theta_hat, rho_hat, t, out); }, law_);
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {
@@ -70,19 +67,31 @@ class FastController {
     return out;
   }
 
-  /// False when the model differs from the one the law was generated for (the dual path runs).
-  bool uses_generated_law() const { return generated_.has_value(); }
+  /// The implementation in use: Law::generic when the model differs from the one the laws were
+  /// generated for (the dual path runs).
+  Law law() const { return static_cast<Law>(law_.index()); }
+  bool uses_generated_law() const { return law() != Law::generic; }
 
   const ControllerModel& plant() const { return model_; }
   const AnyReference& reference() const { return reference_; }
   const Gains& gains() const { return gains_; }
 
  private:
+  using Implementation = std::variant<Generic, Generated, GeneratedRobust, GeneratedModular>;  // in Law's order
+
+  static Implementation choose_law(const ControllerModel& model, const AnyReference& reference, const Gains& gains) {
+    const Generic generic(model, reference, gains);  // validates the gains
+    if (!gains.Gamma.isDiagonal(0.0)) throw std::invalid_argument("ehss::FastController: Gamma must be diagonal");
+    if (!codegen::plant_mismatch<detail::TuningLaw>(model).empty()) return generic;
+    if (GeneratedModular::unsupported_gains(gains).empty()) return GeneratedModular(model, reference, gains);
+    if (Generated::unsupported_gains(gains).empty()) return Generated(model, reference, gains);
+    return GeneratedRobust(model, reference, gains);
+  }
+
   ControllerModel model_;
   AnyReference reference_;
   Gains gains_;
-  std::optional<Generated> generated_;
-  std::optional<Generic> generic_;
+  Implementation law_;
 };
 
 }  // namespace backstep::ehss

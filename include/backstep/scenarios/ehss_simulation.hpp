@@ -159,8 +159,9 @@ struct EhssScenario {
   /// γ = 0: no adaptation.
   double gamma = 1.0;
   EhssPlantKind plant = EhssPlantKind::real;  ///< the simulated plant's equations
-  /// Which implementation runs the tuning-function law (the robust design always uses the
-  /// dual-number core).
+  /// Which implementation runs the design's law: its generated closed form (the dual-number
+  /// core where the controller's model is not the default one the laws were generated for), or
+  /// the dual-number core.
   ControllerPath controller_path = ControllerPath::closed_form;
   /// The simulated plant's parameters.
   ehss::PhysicalParameters plant_parameters = ehss::PhysicalParameters::thesis_table_4_2();
@@ -221,6 +222,8 @@ constexpr std::array<bool, 5> kEveryEhssSensor{true, true, true, true, true};
 struct EhssRunResult {
   SimulationOutcome outcome;  ///< completed, or the failure and when
   long rows = 0;              ///< rows written (t = 0 included)
+  /// The adaptive law ran on generated closed-form code (else the dual-number core, or PID).
+  bool generated_law = false;
   double wall_time_s = 0.0;   ///< of the whole run
   double max_abs_error_m = 0.0;            ///< max |e|
   double rms_error_m = 0.0;                ///< RMS e

@@ -16,6 +16,12 @@ struct TuningLaw {
   /// Gamma is the full symmetric q x q matrix (Gamma[j*q+l]) or its diagonal (Gamma[j]).
   static constexpr bool kFullGamma = false;
   static constexpr int kGammaInputs = 8;
+  /// false: Gamma = 0 and gamma = 0 are built in (the inputs Gamma, gamma are not read).
+  static constexpr bool kAdaptation = true;
+  /// Nonlinear damping (kappa_w, kappa_theta, kappa_x are read).
+  static constexpr bool kDamping = false;
+  /// Projection onto box bounds (theta_min, theta_max, rho_min, rho_max are read).
+  static constexpr bool kProjection = false;
   static constexpr long kOperations = 1003;
   static constexpr int kGuards = 1;
   /// beta_i, phi_i of the plant this law was generated for, at kProbes states.
@@ -73,16 +79,31 @@ struct TuningLaw {
     }
   }
 
-  /// u, dTheta_hat/dt, drho_hat/dt and z at x[n], theta_hat[q], rho_hat[r], the reference's
-  /// derivatives yr[n+1] = y_r..y_r^(n) and the gains c[n], Gamma[kGammaInputs], gamma[r].
-  /// Returns 0, or k >= 1 when guard k fails (the plant left the branch it was traced on;
-  /// the outputs are then not written). No heap, no exceptions.
+  /// evaluate() without the options' inputs, which this law does not read.
   static int evaluate(const double* x, const double* theta_hat, const double* rho_hat,
                       const double* yr, const double* c, const double* Gamma,
                       const double* gamma, double* u, double* theta_hat_dot,
                       double* rho_hat_dot, double* z) noexcept {
+    return evaluate(x, theta_hat, rho_hat, yr, c, Gamma, gamma, nullptr, nullptr, nullptr, nullptr,
+                    nullptr, nullptr, nullptr, u, theta_hat_dot, rho_hat_dot, z);
+  }
+
+  /// u, dTheta_hat/dt, drho_hat/dt and z at x[n], theta_hat[q], rho_hat[r], the reference's
+  /// derivatives yr[n+1] = y_r..y_r^(n), the gains c[n], Gamma[kGammaInputs], gamma[r], the
+  /// damping gains kappa_w[n], kappa_theta[n], kappa_x[n] and the estimates' box
+  /// theta_min[q], theta_max[q], rho_min[r], rho_max[r] (+-infinity: none). Inputs a flag
+  /// above says are not read may be null. Returns 0, or k >= 1 when guard k fails (the
+  /// plant left the branch it was traced on; the outputs are then not written). No heap,
+  /// no exceptions.
+  static int evaluate(const double* x, const double* theta_hat, const double* rho_hat,
+                      const double* yr, const double* c, const double* Gamma,
+                      const double* gamma, const double* kappa_w, const double* kappa_theta,
+                      const double* kappa_x, const double* theta_min, const double* theta_max,
+                      const double* rho_min, const double* rho_max, double* u,
+                      double* theta_hat_dot, double* rho_hat_dot, double* z) noexcept {
     (void)x; (void)theta_hat; (void)rho_hat; (void)yr; (void)c; (void)Gamma; (void)gamma;
-    (void)theta_hat_dot; (void)rho_hat_dot;
+    (void)kappa_w; (void)kappa_theta; (void)kappa_x; (void)theta_min; (void)theta_max;
+    (void)rho_min; (void)rho_max; (void)theta_hat_dot; (void)rho_hat_dot;
     const double t0 = x[0] - yr[0];
     const double t1 = c[0] * t0;
     const double t2 = yr[1] - t1;
