@@ -197,26 +197,37 @@ struct StrictFeedbackParameters {
   }
 };
 
-/// The plant's vector field ẋ for input u, with the true parameters: the closed loop of a plant
-/// exactly in the class (tests, matched simulations).
+/// The plant's vector field ẋ for input u, with the true parameters, at scalar S (double, or
+/// duals for its derivatives): the closed loop of a plant exactly in the class (tests, matched
+/// simulations, the Kalman filter's model).
+template <class Plant, class S>
+std::array<S, Plant::n> strict_feedback_vector_field(const Plant& plant,
+                                                      const StrictFeedbackParameters<Plant>& parameters,
+                                                      const std::array<S, Plant::n>& x, double u) {
+  using Structure = StrictFeedbackStructure<Plant>;
+  constexpr int n = Plant::n;
+  std::array<S, n> xdot;
+  for (int i = 0; i < n; ++i) {
+    const S next = (i + 1 < n) ? x[i + 1] : S(u);
+    const double b = Structure::is_unknown(i) ? parameters.b(Structure::kRhoIndex[i]) : 1.0;
+    const std::array<S, Plant::p> phi = plant.phi(i, x);
+    S drift(0.0);
+    for (int j = 0; j < Plant::p; ++j) drift += phi[j] * parameters.theta(j);
+    xdot[i] = b * plant.beta(i, x) * next + drift;
+  }
+  return xdot;
+}
 template <class Plant>
 Eigen::Matrix<double, Plant::n, 1> strict_feedback_vector_field(
     const Plant& plant, const StrictFeedbackParameters<Plant>& parameters,
     const Eigen::Matrix<double, Plant::n, 1>& x, double u) {
-  using Structure = StrictFeedbackStructure<Plant>;
   constexpr int n = Plant::n;
   std::array<double, n> xs{};
   for (int i = 0; i < n; ++i) xs[i] = x(i);
-  Eigen::Matrix<double, n, 1> xdot;
-  for (int i = 0; i < n; ++i) {
-    const double next = (i + 1 < n) ? xs[i + 1] : u;
-    const double b = Structure::is_unknown(i) ? parameters.b(Structure::kRhoIndex[i]) : 1.0;
-    const std::array<double, Plant::p> phi = plant.phi(i, xs);
-    double drift = 0.0;
-    for (int j = 0; j < Plant::p; ++j) drift += phi[j] * parameters.theta(j);
-    xdot(i) = b * plant.beta(i, xs) * next + drift;
-  }
-  return xdot;
+  const std::array<double, n> xdot = strict_feedback_vector_field(plant, parameters, xs, u);
+  Eigen::Matrix<double, n, 1> out;
+  for (int i = 0; i < n; ++i) out(i) = xdot[i];
+  return out;
 }
 
 }  // namespace backstep

@@ -16,6 +16,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "backstep/dual.hpp"
 #include "backstep/sim/measurement_model.hpp"
 #include "backstep/strict_feedback.hpp"
 
@@ -96,20 +97,20 @@ class StrictFeedbackKalmanFilter {
   /// Throws std::runtime_error ("diverged: ...") when the model, driven by u, leaves its domain
   /// within the period: a command no state of the model can follow.
   void predict(double u, double h, const Parameters& parameters) {
-    const Vector before = x_;
-    Vector after;
-    Matrix transition;
+    // The transition matrix is the exact derivative of the RK4 map, by one flow on duals.
+    std::array<Dual<double, n>, n> state;
+    for (int j = 0; j < n; ++j) state[j].set_variable(x_(j), j);
     try {
-      after = flow(before, u, h, parameters);
-      for (int j = 0; j < n; ++j) {
-        Vector shifted = before;
-        const double step = 1e-7 * std::max(1.0, std::abs(before(j)));
-        shifted(j) += step;
-        transition.col(j) = (flow(shifted, u, h, parameters) - after) / step;
-      }
+      state = flow(state, u, h, parameters);
     } catch (const std::domain_error& error) {
       throw std::runtime_error(std::string("diverged: driven by the command u = ") + std::to_string(u) +
                                ", the filter's model left its domain within one sample (" + error.what() + ")");
+    }
+    Vector after;
+    Matrix transition;
+    for (int i = 0; i < n; ++i) {
+      after(i) = state[i].v;
+      for (int j = 0; j < n; ++j) transition(i, j) = state[i].d[j];
     }
     x_ = after.cwiseMax(options_.lower).cwiseMin(options_.upper);
     covariance_ = transition * covariance_ * transition.transpose();
@@ -129,16 +130,23 @@ class StrictFeedbackKalmanFilter {
                                   std::to_string(i) + ") is not set, negative or not finite");
   }
 
-  Vector flow(Vector x, double u, double h, const Parameters& parameters) const {
+  // RK4 of the model over h in steps of at most max_substep_s.
+  template <class S>
+  std::array<S, n> flow(std::array<S, n> x, double u, double h, const Parameters& parameters) const {
     const int steps = std::max(1, static_cast<int>(std::ceil(h / options_.max_substep_s)));
     const double dt = h / steps;
-    auto f = [&](const Vector& state) { return strict_feedback_vector_field(plant_, parameters, state, u); };
+    auto f = [&](const std::array<S, n>& state) { return strict_feedback_vector_field(plant_, parameters, state, u); };
+    auto plus = [](const std::array<S, n>& a, double scale, const std::array<S, n>& b) {
+      std::array<S, n> out;
+      for (int i = 0; i < n; ++i) out[i] = a[i] + scale * b[i];
+      return out;
+    };
     for (int k = 0; k < steps; ++k) {
-      const Vector k1 = f(x);
-      const Vector k2 = f(x + 0.5 * dt * k1);
-      const Vector k3 = f(x + 0.5 * dt * k2);
-      const Vector k4 = f(x + dt * k3);
-      x += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      const std::array<S, n> k1 = f(x);
+      const std::array<S, n> k2 = f(plus(x, 0.5 * dt, k1));
+      const std::array<S, n> k3 = f(plus(x, 0.5 * dt, k2));
+      const std::array<S, n> k4 = f(plus(x, dt, k3));
+      for (int i = 0; i < n; ++i) x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     return x;
   }
