@@ -228,6 +228,7 @@ class ParameterIdentifier {
     filtered_known_.setZero();
     filtered_regressor_.setZero();
     previous_x_ = start;
+    has_last_terms_ = false;
     initialized_ = true;
   }
 
@@ -248,9 +249,14 @@ class ParameterIdentifier {
   // regressions y_i = λ(x_i − x_i^f) − k_i^f = ψ_i^fᵀϑ, on `signal` (x, or x̂), the input
   // u_before at the previous sample and u at this one.
   void regress(const StateVector& signal, double u_before, double u, const Trapezoid& f) {
-    StepTerms before, after;
-    terms(previous_x_, u_before, before);
+    // The previous sample evaluated the terms at (previous_x_, its u): reused where u_before is
+    // that u (always when the input is prefiltered; with a held input, when it did not change).
+    StepTerms& before = step_terms_[last_terms_];
+    if (!has_last_terms_ || u_before != last_input_) terms(previous_x_, u_before, before);
+    last_terms_ = 1 - last_terms_;
+    StepTerms& after = step_terms_[last_terms_];
     terms(signal, u, after);
+    has_last_terms_ = true;
     last_input_ = u;
     filtered_x_ = f.a * filtered_x_ + f.g * (previous_x_ + signal);
     filtered_known_ = f.a * filtered_known_ + f.g * (before.known + after.known);
@@ -308,8 +314,8 @@ class ParameterIdentifier {
     const StateMatrix& noise_a = noise_a_history_[age];
     const StateMatrix& noise_b = noise_b_history_[age];
     const StateVector& at = previous_x_;  // the signal the regressors were evaluated at last
-    StepTerms centre, shifted;
-    terms(at, last_input_, centre);
+    const StepTerms& centre = step_terms_[last_terms_];  // at (at, last_input_), by regress
+    StepTerms shifted;
     Eigen::Matrix<double, m, n> slopes[n];  // slopes[l].col(i) = ∂ψ_i/∂x̂_l
     StateVector known_slopes[n];            // known_slopes[l](i) = ∂k_i/∂x̂_l
     for (int l = 0; l < n; ++l) {
@@ -542,6 +548,9 @@ class ParameterIdentifier {
   std::vector<StateMatrix> noise_a_history_, noise_b_history_;  // the covariances after t + 1 samples (sized once)
   ParameterVector initial_ = ParameterVector::Zero();
   double last_input_ = 0.0;
+  StepTerms step_terms_[2];  // [last_terms_]: at (previous_x_, last_input_) once has_last_terms_
+  int last_terms_ = 0;
+  bool has_last_terms_ = false;
   double noise_period_ = 0.0;
   ParameterMatrix information_ = ParameterMatrix::Zero();
   ParameterVector moment_ = ParameterVector::Zero();
