@@ -10,6 +10,7 @@
 // Jacobian: what one CVODE RHS or Jacobian call costs in the simulation benchmarks.
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -195,15 +196,46 @@ BENCHMARK(BM_EhssIdentifierUpdate)->Arg(0)->Arg(1);
 
 // ---- one sample of the modular design as a drive runs it ----
 
-// SampledModularController::sample at 5 kHz on the drive's sensors x_L, P_L, x_v: the
-// identifier's update, the Kalman filter's correction and prediction (the robust design's
-// process noise, the default sensors' σ) and the law. state.range(0) = 0: the generated law
-// (FastController picks ModularLaw); 1: the dual path. The measurement alternates between two
-// nearby states so that nothing settles.
+// The measurements of the modular design's sine run at 5 kHz with noise on the drive's sensors
+// x_L, P_L, x_v (0.5 s, one trace row per sample), in the controller's per-unit coordinates.
+struct RecordedSamples {
+  std::vector<double> t;
+  std::vector<ehss::ControllerModel::State> measured;
+};
+constexpr double kModularSampleRate_hz = 5000.0;
+const RecordedSamples& recorded_modular_samples() {
+  static const RecordedSamples samples = [] {
+    sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
+    scenario.design = sim::EhssDesign::modular;
+    scenario.sampling.sample_rate_hz = kModularSampleRate_hz;
+    scenario.sampling.noise = true;
+    scenario.simulation.duration_s = 0.5;
+    scenario.simulation.output_step_s = 1.0 / kModularSampleRate_hz;
+    sim::MemoryTrace trace;
+    const sim::EhssRunResult result = sim::run_ehss_simulation(scenario, trace);
+    if (!result.outcome.completed) throw std::runtime_error("the modular run failed: " + result.outcome.failure);
+    const ehss::ControllerModel& model = sine_case().model;
+    RecordedSamples out;
+    const std::size_t t = trace.column("t"), x_L = trace.column("x_L_meas"), P_L = trace.column("P_L_meas"),
+                      x_v = trace.column("x_v_meas");
+    for (const auto& row : trace.rows()) {
+      if (row[t] == 0.0) continue;  // before the first sample's measurement
+      out.t.push_back(row[t]);
+      out.measured.push_back(model.to_model(ehss::PhysicalState(row[x_L], 0.0, row[P_L], row[x_v], 0.0)));
+    }
+    return out;
+  }();
+  return samples;
+}
+
+// SampledModularController::sample on the replayed measurements: the identifier's update, the
+// Kalman filter's correction and prediction (the robust design's process noise, the default
+// sensors' σ) and the law, as the scenario runner assembles them. At the end of the record the
+// controller starts again (once per 2,500 samples).
 template <class Controller>
 void run_modular_samples(benchmark::State& state, const Controller& controller) {
   const EhssSineCase& ehss = sine_case();
-  constexpr double kPeriod_s = 2e-4;
+  const RecordedSamples& record = recorded_modular_samples();
   const auto identifier_settings = identifier_options(/*drive_sensors=*/true);
   sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>::Options filter;
   filter.measurement_sd = identifier_settings.sensor_sd;
@@ -212,19 +244,22 @@ void run_modular_samples(benchmark::State& state, const Controller& controller) 
   const sim::EhssRobustTuning tuning;
   for (int i = 0; i < 5; ++i) filter.process_noise_intensity(i) = tuning.process_noise[i];
   sim::SampledDataOptions sampling;
-  sampling.sample_period_s = kPeriod_s;
-  const ControllerInputs& in = mid_sine_run_inputs();
-  sim::SampledModularController<Controller> dsp(
-      controller, EhssIdentifier(ehss.model, identifier_settings, ehss.nominal), sampling,
-      sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>(ehss.model, filter, in.x));
-  const ehss::ControllerModel::State a = in.x, b = in.x * (1.0 + 1e-4);
-  double t = in.t;
-  bool flip = false;
+  sampling.sample_period_s = 1.0 / kModularSampleRate_hz;
+  auto start = [&] {
+    return sim::SampledModularController<Controller>(
+        controller, EhssIdentifier(ehss.model, identifier_settings, ehss.nominal), sampling,
+        sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>(ehss.model, filter, ehss::ControllerModel::State::Zero()));
+  };
+  std::optional<sim::SampledModularController<Controller>> dsp(start());
+  std::size_t k = 0;
   const std::uint64_t allocations_before = heap_allocations();
   for (auto _ : state) {
-    flip = !flip;
-    t += kPeriod_s;
-    benchmark::DoNotOptimize(dsp.sample(t, flip ? b : a));
+    if (k == record.t.size()) {
+      k = 0;
+      dsp.emplace(start());
+    }
+    benchmark::DoNotOptimize(dsp->sample(record.t[k], record.measured[k]));
+    ++k;
   }
   report_heap_allocations_per_step(state, allocations_before);
 }
