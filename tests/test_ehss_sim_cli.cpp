@@ -642,6 +642,24 @@ TEST_F(EhssSimCli, IntegratorFlagChoosesWhatIntegratesBetweenSamplesAndRefusesOt
   }
 }
 
+// The run's report names the design and whether its law ran on generated code.
+TEST_F(EhssSimCli, TheReportSaysWhichLawRan) {
+  const struct {
+    const char* arguments;
+    const char* report;
+  } cases[] = {
+      {"--duration 0.02", "thesis design (closed form)"},
+      {"--duration 0.02 --design robust", "robust design (closed form)"},
+      {"--duration 0.02 --design modular --sample-rate 5000", "modular design (closed form)"},
+      {"--duration 0.02 --design modular --sample-rate 5000 --controller dual", "modular design (dual-number core)"},
+  };
+  for (const auto& c : cases) {
+    const Result r = run(std::string(c.arguments) + " --out report.csv", folder_);
+    ASSERT_EQ(r.exit_code, 0) << c.arguments << ": " << r.err;
+    EXPECT_NE(r.err.find(c.report), std::string::npos) << c.arguments << ": " << r.err;
+  }
+}
+
 // Commissioning from a log: a simulated rig's own measurements (the trace's *_meas columns at
 // the sample rate) identify its b3 and b5 within 3σ of the values the model defines for it. b2 is
 // biased by the loop that recorded the log, which feeds the pressure sensor's noise back into the

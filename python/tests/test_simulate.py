@@ -76,6 +76,14 @@ def test_the_result_carries_metrics_statistics_and_typed_columns():
     assert stats["steps"] > 0 and stats["rhs_evaluations"] >= stats["steps"]
     assert stats["jacobian_evaluations"] > 0
     assert result.modes is None
+    assert result.metrics["generated_law"] is True
+
+
+def test_every_design_runs_on_its_generated_law_unless_the_dual_core_is_asked_for():
+    for design, rate in (("thesis", None), ("robust", None), ("modular", 5000)):
+        assert ehss.simulate(duration=0.02, design=design, sample_rate=rate).metrics["generated_law"] is True, design
+        dual = ehss.simulate(duration=0.02, design=design, sample_rate=rate, controller="dual")
+        assert dual.metrics["generated_law"] is False, design
 
 
 def test_the_modular_design_reports_each_estimate_with_its_sigma_and_the_rigs_value():
