@@ -106,6 +106,17 @@ double random_estimate(std::mt19937_64& rng, double lower, double upper, double 
   return pick < 0.3 ? lower : pick < 0.6 ? upper : lower + (upper - lower) * unit(rng);
 }
 
+// Did the projection set some rate to 0: an estimate on a bound whose output rate is 0?
+template <class Bounds, class Theta, class Rho, class Output>
+bool projection_acted(const Bounds& box, const Theta& theta_hat, const Rho& rho_hat, const Output& out) {
+  for (int j = 0; j < theta_hat.size(); ++j)
+    if (out.theta_hat_dot(j) == 0.0 && (theta_hat(j) == box.theta_min(j) || theta_hat(j) == box.theta_max(j)))
+      return true;
+  for (int k = 0; k < rho_hat.size(); ++k)
+    if (out.rho_hat_dot(k) == 0.0 && (rho_hat(k) == box.rho_min(k) || rho_hat(k) == box.rho_max(k))) return true;
+  return false;
+}
+
 // Worst |generated - dual| / max(1, |dual|) over every output at kSamples random points.
 // `projected` (if given) counts the samples where the projection set some rate to 0.
 template <class Law, class Plant, class Reference>
@@ -149,14 +160,7 @@ double worst_difference(const Plant& plant, const Reference& reference, const Dr
     for (int j = 0; j < Dual::q; ++j) compare(g.theta_hat_dot(j), d.theta_hat_dot(j));
     for (int k = 0; k < Dual::r; ++k) compare(g.rho_hat_dot(k), d.rho_hat_dot(k));
     for (int i = 0; i < Dual::n; ++i) compare(g.z(i), d.z(i));
-    if (projected) {
-      bool acted = false;
-      for (int j = 0; j < Dual::q; ++j)
-        acted = acted || (d.theta_hat_dot(j) == 0.0 && (theta_hat(j) == box.theta_min(j) || theta_hat(j) == box.theta_max(j)));
-      for (int k = 0; k < Dual::r; ++k)
-        acted = acted || (d.rho_hat_dot(k) == 0.0 && (rho_hat(k) == box.rho_min(k) || rho_hat(k) == box.rho_max(k)));
-      *projected += acted;
-    }
+    if (projected) *projected += projection_acted(box, theta_hat, rho_hat, d);
   }
   return worst;
 }
@@ -261,14 +265,7 @@ double worst_ehss_difference(const ehss::FastController::Gains& gains, unsigned 
     for (int j = 0; j < 8; ++j) compare(g.theta_hat_dot(j), d.theta_hat_dot(j));
     for (int k = 0; k < 3; ++k) compare(g.rho_hat_dot(k), d.rho_hat_dot(k));
     for (int i = 0; i < 5; ++i) compare(g.z(i), d.z(i));
-    if (projected) {
-      bool acted = false;
-      for (int j = 0; j < 8; ++j)
-        acted = acted || (d.theta_hat_dot(j) == 0.0 && (theta_hat(j) == box.theta_min(j) || theta_hat(j) == box.theta_max(j)));
-      for (int k = 0; k < 3; ++k)
-        acted = acted || (d.rho_hat_dot(k) == 0.0 && (rho_hat(k) == box.rho_min(k) || rho_hat(k) == box.rho_max(k)));
-      *projected += acted;
-    }
+    if (projected) *projected += projection_acted(box, theta_hat, rho_hat, d);
   }
   return worst;
 }

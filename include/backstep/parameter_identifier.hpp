@@ -251,10 +251,10 @@ class ParameterIdentifier {
   void regress(const StateVector& signal, double u_before, double u, const Trapezoid& f) {
     // The previous sample evaluated the terms at (previous_x_, its u): reused where u_before is
     // that u (always when the input is prefiltered; with a held input, when it did not change).
-    StepTerms& before = step_terms_[last_terms_];
+    StepTerms& before = step_terms_[last_terms_slot_];
     if (!has_last_terms_ || u_before != last_input_) terms(previous_x_, u_before, before);
-    last_terms_ = 1 - last_terms_;
-    StepTerms& after = step_terms_[last_terms_];
+    last_terms_slot_ = 1 - last_terms_slot_;
+    StepTerms& after = step_terms_[last_terms_slot_];
     terms(signal, u, after);
     has_last_terms_ = true;
     last_input_ = u;
@@ -314,7 +314,7 @@ class ParameterIdentifier {
     const StateMatrix& noise_a = noise_a_history_[age];
     const StateMatrix& noise_b = noise_b_history_[age];
     const StateVector& at = previous_x_;  // the signal the regressors were evaluated at last
-    const StepTerms& centre = step_terms_[last_terms_];  // at (at, last_input_), by regress
+    const StepTerms& centre = step_terms_[last_terms_slot_];  // at (at, last_input_), by regress
     StepTerms shifted;
     Eigen::Matrix<double, m, n> slopes[n];  // slopes[l].col(i) = ∂ψ_i/∂x̂_l
     StateVector known_slopes[n];            // known_slopes[l](i) = ∂k_i/∂x̂_l
@@ -548,8 +548,8 @@ class ParameterIdentifier {
   std::vector<StateMatrix> noise_a_history_, noise_b_history_;  // the covariances after t + 1 samples (sized once)
   ParameterVector initial_ = ParameterVector::Zero();
   double last_input_ = 0.0;
-  StepTerms step_terms_[2];  // [last_terms_]: at (previous_x_, last_input_) once has_last_terms_
-  int last_terms_ = 0;
+  StepTerms step_terms_[2];  // [last_terms_slot_]: at (previous_x_, last_input_) once has_last_terms_
+  int last_terms_slot_ = 0;
   bool has_last_terms_ = false;
   double noise_period_ = 0.0;
   ParameterMatrix information_ = ParameterMatrix::Zero();

@@ -89,9 +89,6 @@ template <class Controller>
 EhssRunResult run_sampled_loop(const EhssScenario& s, const Controller& controller,
                           const ControllerModel& model, const GenericController& generic,
                           TraceSink& sink) {
-  const ehss::ControllerModel::Parameters nominal = model.nominal_parameters();
-  sim::SampledTuningController<Controller> dsp(controller, nominal.extended_theta(), nominal.rho(),
-                                               1.0 / s.sampling.sample_rate_hz);
   if (s.design == EhssDesign::modular) {
     std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
     if (s.modular.state_filter) filter.emplace(make_filter(s, model));
@@ -101,6 +98,9 @@ EhssRunResult run_sampled_loop(const EhssScenario& s, const Controller& controll
                                                                      detail::ehss_model_limit(s, model)),
                            model, generic, sink);
   }
+  const ehss::ControllerModel::Parameters nominal = model.nominal_parameters();
+  sim::SampledTuningController<Controller> dsp(controller, nominal.extended_theta(), nominal.rho(),
+                                               1.0 / s.sampling.sample_rate_hz);
   // The filter estimates what the sensors do not read (the robust design always filters).
   if (s.design == EhssDesign::robust || !every_sensor(s.sampling.sensors))
     return run_sampled_dsp(s, controller, sim::ObservedSampledController<Controller>(std::move(dsp), make_filter(s, model)),

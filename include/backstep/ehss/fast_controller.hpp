@@ -15,7 +15,6 @@
 #pragma once
 
 #include <stdexcept>
-#include <utility>
 #include <variant>
 
 #include "backstep/codegen/generated_controller.hpp"
@@ -51,14 +50,17 @@ class FastController {
 
   /// Throws std::invalid_argument for gains TuningFunctionController refuses and for a
   /// non-diagonal Γ.
-  FastController(ControllerModel model, AnyReference reference, const Gains& gains)
-      : model_(std::move(model)), reference_(std::move(reference)), gains_(gains),
-        law_(choose_law(model_, reference_, gains_)) {}
+  FastController(const ControllerModel& model, const AnyReference& reference, const Gains& gains)
+      : law_(choose_law(model, reference, gains)) {}
 
   void evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                 double t, Output& out) const {
-    model_.check_domain(x);
-    std::visit([&](const auto& law) { law.evaluate(x, theta_hat, rho_hat, t, out); }, law_);
+    std::visit(
+        [&](const auto& law) {
+          law.plant().check_domain(x);
+          law.evaluate(x, theta_hat, rho_hat, t, out);
+        },
+        law_);
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {
@@ -72,9 +74,15 @@ class FastController {
   Law law() const { return static_cast<Law>(law_.index()); }
   bool uses_generated_law() const { return law() != Law::generic; }
 
-  const ControllerModel& plant() const { return model_; }
-  const AnyReference& reference() const { return reference_; }
-  const Gains& gains() const { return gains_; }
+  const ControllerModel& plant() const {
+    return std::visit([](const auto& law) -> const ControllerModel& { return law.plant(); }, law_);
+  }
+  const AnyReference& reference() const {
+    return std::visit([](const auto& law) -> const AnyReference& { return law.reference(); }, law_);
+  }
+  const Gains& gains() const {
+    return std::visit([](const auto& law) -> const Gains& { return law.gains(); }, law_);
+  }
 
  private:
   using Implementation = std::variant<Generic, Generated, GeneratedRobust, GeneratedModular>;  // in Law's order
@@ -88,10 +96,7 @@ class FastController {
     return GeneratedRobust(model, reference, gains);
   }
 
-  ControllerModel model_;
-  AnyReference reference_;
-  Gains gains_;
-  Implementation law_;
+  Implementation law_;  // holds the model, the reference and the gains
 };
 
 }  // namespace backstep::ehss
