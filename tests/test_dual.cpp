@@ -2,6 +2,7 @@
 // (second and third) derivatives, to rounding.
 #include "backstep/dual.hpp"
 
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -208,6 +209,77 @@ TEST(Dual, ComparisonsUseValuesAndValueOfStripsNesting) {
   EXPECT_EQ(value_of(a), 2.5);
   EXPECT_TRUE(isfinite(a));
   EXPECT_FALSE(isfinite(sqrt(Outer(-1.0))));
+}
+
+// A symmetric nest (set_symmetric_variable) stores each mixed partial once, in non-increasing
+// order of the layers' directions. Against the general nest of the same function at depth 4:
+// every component the symmetric nest keeps is the same, it keeps fewer, and symmetric_partial
+// gives each first partial with all of its derivatives.
+using Sym1 = Dual<double, 3>;
+using Sym4 = Dual<Dual<Dual<Sym1, 3>, 3>, 3>;
+using Sym3 = Sym4::Scalar;
+
+template <class S>
+S mixed_function(const std::array<S, 3>& x) {
+  using std::exp;
+  using std::sin;
+  using std::sqrt;
+  S sum{};  // zero-initialized: it must allow every direction
+  sum += x[0] * x[1] * x[1] * x[2] + sin(x[0] * x[2]) + sqrt(x[1] + 3.0) / x[0];
+  sum -= exp(x[2] * x[1]) * x[2] * x[2] * 0.25;
+  return sum;
+}
+// Component `path` of a depth-3 nest (-1: the value part of that layer).
+double component(const Sym3& x, const std::array<int, 3>& path) {
+  const Sym3::Scalar y = path[0] < 0 ? x.v : x.derivative(path[0]);
+  const Sym1 z = path[1] < 0 ? y.v : y.derivative(path[1]);
+  return path[2] < 0 ? z.v : z.d[path[2]];
+}
+bool non_increasing(const std::array<int, 3>& path) {
+  int last = 3;
+  for (int k : path) {
+    if (k < 0) continue;
+    if (k > last) return false;
+    last = k;
+  }
+  return true;
+}
+template <class T>
+long held_components(const T& x) {
+  if constexpr (!is_dual<T>::value) {
+    return 1;
+  } else {
+    long count = held_components(x.v);
+    for (int k = 0; k < T::kDirections; ++k)
+      if (x.has_derivative(k)) count += held_components(x.d[k]);
+    return count;
+  }
+}
+
+TEST(Dual, SymmetricNestKeepsEachMixedPartialOnceAndGivesCompletePartials) {
+  const std::array<double, 3> point{0.7, -0.4, 1.3};
+  std::array<Sym4, 3> general, symmetric;
+  for (int m = 0; m < 3; ++m) {
+    general[m].set_variable(point[m], m);
+    symmetric[m].set_symmetric_variable(point[m], m);
+  }
+  const Sym4 f = mixed_function(general), g = mixed_function(symmetric);
+  EXPECT_LT(held_components(g), held_components(f) * 2 / 3);
+  int compared = 0;
+  for (int j = 0; j < 3; ++j) {
+    Sym3 partial;
+    symmetric_partial(g, j, partial);
+    const Sym3& expected = f.d[j];  // the general nest's ∂f/∂x_j, complete
+    for (int a = -1; a < 3; ++a)
+      for (int b = -1; b < 3; ++b)
+        for (int c = -1; c < 3; ++c) {
+          const std::array<int, 3> path{a, b, c};
+          if (!non_increasing(path)) continue;
+          expect_relative(component(partial, path), component(expected, path), 1e-14);
+          ++compared;
+        }
+  }
+  EXPECT_EQ(compared, 3 * 38);
 }
 
 }  // namespace

@@ -20,6 +20,11 @@
 // multiply (on the EHSS controller most higher-order components are identically zero). Read
 // nested components through derivative(k), or check has_derivative(k) before reading d[k].
 // Innermost layers, Dual<double, N>, hold every d_k and are plain dense vectors.
+//
+// In a symmetric nest (every layer over the same N variables, seeded by set_symmetric_variable)
+// each mixed partial is computed and stored once, at directions in non-increasing order; its
+// first partials are read with symmetric_partial. Duals seeded otherwise are general nests,
+// whose layers may differentiate different variables.
 #pragma once
 
 #include <array>
@@ -82,6 +87,16 @@ inline void for_each_set_bit(M mask, F&& f) {
   for (; mask != 0; mask &= mask - 1) f(lowest_set_bit(mask));
 }
 
+// Directions 0..last (all where last ≥ N - 1).
+template <int N>
+constexpr DirectionMask<N> directions_up_to(int last) {
+  using M = DirectionMask<N>;
+  return last + 1 >= N ? all_directions<N>() : static_cast<M>((M(1) << (last + 1)) - 1);
+}
+// Restricts x, at every nested layer, to the place of direction `last` in a symmetric nest.
+template <class T>
+void limit_directions(T& x, int last);
+
 // Storage of Dual<T, N>: dense for arithmetic T; for nested T it also records which d_k are
 // held, and copies only those.
 template <class T, int N, bool Nested = is_dual<T>::value>
@@ -94,13 +109,19 @@ struct DualStorage<T, N, true> {
   static_assert(N <= 64, "Dual: a nested layer has at most 64 directions");
   T v;
   std::array<T, N> d;
-  DirectionMask<N> active;  // bit k set: d[k] is held; clear: d_k = 0, d[k] unspecified
+  DirectionMask<N> active;   // bit k set: d[k] is held; clear: d_k = 0, d[k] unspecified
+  // The directions a result in this place may not hold (symmetric nests); stored as the
+  // complement so that a zero-initialized dual (Dual x{}) allows every direction.
+  DirectionMask<N> barred;
 
   DualStorage() = default;
-  DualStorage(const DualStorage& other) : v(other.v), active(other.active) { copy_held(other); }
+  DualStorage(const DualStorage& other) : v(other.v), active(other.active), barred(other.barred) {
+    copy_held(other);
+  }
   DualStorage& operator=(const DualStorage& other) {
     v = other.v;
     active = other.active;
+    barred = other.barred;
     copy_held(other);
     return *this;
   }
@@ -149,6 +170,7 @@ struct Dual : detail::DualStorage<T, N> {
     }
     if constexpr (kSparse) {
       this->active = 0;
+      this->barred = 0;
     } else {
       d.fill(T(0));
     }
@@ -160,10 +182,30 @@ struct Dual : detail::DualStorage<T, N> {
       v.set_variable(value, direction);
       d[static_cast<std::size_t>(direction)].set_constant(1.0);
       this->active = Mask(1) << direction;
+      this->barred = 0;
     } else {
       v = value;
       d.fill(0.0);
       d[static_cast<std::size_t>(direction)] = 1.0;
+    }
+  }
+
+  /// The same variable seeded for a symmetric nest (every layer differentiating the same N
+  /// variables in the same order): each mixed partial is then computed and stored once, at
+  /// the layers' directions in non-increasing order (d[k] of a layer holds directions ≤ k of
+  /// the next), instead of once per ordering. Arithmetic on such duals keeps to that order by
+  /// itself; read a first partial, whose own derivatives lie partly in other branches, with
+  /// symmetric_partial().
+  void set_symmetric_variable(double value, int direction) {
+    if constexpr (is_dual<T>::value) {
+      v.set_symmetric_variable(value, direction);
+      T& one = d[static_cast<std::size_t>(direction)];
+      one.set_constant(1.0);
+      detail::limit_directions(one, direction);
+      this->active = Mask(1) << direction;
+      this->barred = 0;
+    } else {
+      set_variable(value, direction);
     }
   }
 
@@ -186,10 +228,23 @@ struct Dual : detail::DualStorage<T, N> {
       return detail::all_directions<N>();
     }
   }
-  /// Declares the held directions after writing d[k] for exactly those (no-op when dense).
-  void set_held_directions(Mask mask) {
-    if constexpr (kSparse) this->active = mask;
+  /// The directions a result computed in this place may hold: all, except in symmetric nests.
+  Mask allowed_directions() const {
+    if constexpr (kSparse) {
+      return detail::all_directions<N>() & ~this->barred;
+    } else {
+      return detail::all_directions<N>();
+    }
+  }
+  /// Declares the held directions after writing d[k] for exactly those (no-op when dense),
+  /// and the directions allowed in this place (all unless given).
+  void set_held_directions(Mask mask, Mask allowed = detail::all_directions<N>()) {
+    if constexpr (kSparse) {
+      this->active = mask;
+      this->barred = detail::all_directions<N>() & ~allowed;
+    }
     (void)mask;
+    (void)allowed;
   }
 
   Dual& operator+=(const Dual& b);
@@ -246,8 +301,13 @@ constexpr bool holds(typename D::Mask mask, int k) {
 
 #if defined(__GNUC__) || defined(__clang__)
 #define BACKSTEP_ALWAYS_INLINE inline __attribute__((always_inline))
+#define BACKSTEP_NOINLINE_ATTRIBUTE __attribute__((noinline))
 #else
 #define BACKSTEP_ALWAYS_INLINE inline
+#define BACKSTEP_NOINLINE_ATTRIBUTE
+#endif
+#ifndef BACKSTEP_NOINLINE
+#define BACKSTEP_NOINLINE BACKSTEP_NOINLINE_ATTRIBUTE
 #endif
 
 // Kernels writing into `out` at any nesting depth, with no temporary of the full type.
@@ -293,7 +353,10 @@ BACKSTEP_ALWAYS_INLINE void product_kernel(T& out, const T& a, const T& b, Facto
 
 template <bool kAccumulate, class T, class Factor>
 void sparse_product_kernel(T& out, const T& a, const T& b, Factor factor) {
-  const auto ma = a.held_directions(), mb = b.held_directions();
+  // In a symmetric nest a d[k] holds directions ≤ k only: the allowed masks are ANDed.
+  const auto allowed = a.allowed_directions() & b.allowed_directions() &
+                       (kAccumulate ? out.allowed_directions() : detail::all_directions<T::kDirections>());
+  const auto ma = a.held_directions() & allowed, mb = b.held_directions() & allowed;
   const auto mo = kAccumulate ? out.held_directions() : typename T::Mask(0);
   for_each_direction<T>(ma | mb, [&](int k) {
     const bool in_a = holds<T>(ma, k), in_b = holds<T>(mb, k);
@@ -307,7 +370,7 @@ void sparse_product_kernel(T& out, const T& a, const T& b, Factor factor) {
       product_kernel<false>(out.d[k], a.v, b.d[k], factor);
     }
   });
-  out.set_held_directions(mo | ma | mb);
+  out.set_held_directions(mo | ma | mb, allowed);
   product_kernel<kAccumulate>(out.v, a.v, b.v, factor);
 }
 
@@ -358,7 +421,7 @@ template <class T>
 void sparse_assign_scaled(T& out, double s, const T& a) {
   const auto ma = a.held_directions();
   for_each_direction<T>(ma, [&](int k) { assign_scaled(out.d[k], s, a.d[k]); });
-  out.set_held_directions(ma);
+  out.set_held_directions(ma, a.allowed_directions());
   assign_scaled(out.v, s, a.v);
 }
 template <class T>
@@ -379,7 +442,8 @@ void add_kernel(T& out, const T& a, Factor factor) {
   if constexpr (!is_dual<T>::value) {
     out += factor(a);
   } else if constexpr (T::kSparse) {
-    const auto mo = out.held_directions(), ma = a.held_directions();
+    const auto allowed = out.allowed_directions() & a.allowed_directions();
+    const auto mo = out.held_directions(), ma = a.held_directions() & allowed;
     for_each_direction<T>(ma, [&](int k) {
       if (holds<T>(mo, k)) {
         add_kernel(out.d[k], a.d[k], factor);
@@ -387,7 +451,7 @@ void add_kernel(T& out, const T& a, Factor factor) {
         assign_scaled(out.d[k], factor(1.0), a.d[k]);
       }
     });
-    out.set_held_directions(mo | ma);
+    out.set_held_directions(mo | ma, allowed);
     add_kernel(out.v, a.v, factor);
   } else {
     dense_assign(out, [&](int k) { return out.d[k] + factor(a.d[k]); });
@@ -408,7 +472,8 @@ BACKSTEP_ALWAYS_INLINE void assign_sum(T& out, const T& a, const T& b);
 
 template <int kSign, class T>
 void sparse_assign_sum(T& out, const T& a, const T& b) {
-  const auto ma = a.held_directions(), mb = b.held_directions();
+  const auto allowed = a.allowed_directions() & b.allowed_directions();
+  const auto ma = a.held_directions() & allowed, mb = b.held_directions() & allowed;
   for_each_direction<T>(ma | mb, [&](int k) {
     if (!holds<T>(mb, k)) {
       out.d[k] = a.d[k];
@@ -418,7 +483,7 @@ void sparse_assign_sum(T& out, const T& a, const T& b) {
       assign_sum<kSign>(out.d[k], a.d[k], b.d[k]);
     }
   });
-  out.set_held_directions(ma | mb);
+  out.set_held_directions(ma | mb, allowed);
   assign_sum<kSign>(out.v, a.v, b.v);
 }
 template <int kSign, class T>
@@ -498,7 +563,8 @@ void assign_quotient(T& out, const T& a, const T& b) {
     assign_quotient(inverse, Inner(1.0), b.v);
     assign_product(out.v, a.v, inverse);
     assign_product(slope, out.v, inverse);
-    const auto ma = a.held_directions(), mb = b.held_directions();
+    const auto allowed = a.allowed_directions() & b.allowed_directions();
+    const auto ma = a.held_directions() & allowed, mb = b.held_directions() & allowed;
     for_each_direction<T>(ma | mb, [&](int k) {
       if (holds<T>(ma, k)) {
         assign_product(out.d[k], inverse, a.d[k]);
@@ -507,7 +573,7 @@ void assign_quotient(T& out, const T& a, const T& b) {
         assign_product<-1>(out.d[k], slope, b.d[k]);
       }
     });
-    out.set_held_directions(ma | mb);
+    out.set_held_directions(ma | mb, allowed);
   }
 }
 }  // namespace detail
@@ -536,6 +602,71 @@ constexpr double value_of(const T& x) {
     return value_of(x.v);
   } else {
     return static_cast<double>(x);
+  }
+}
+
+// ---- symmetric nests -------------------------------------------------------------------------
+
+namespace detail {
+template <class T>
+void limit_directions(T& x, int last) {
+  if constexpr (is_dual<T>::value && T::kSparse) {
+    x.barred = all_directions<T::kDirections>() & ~directions_up_to<T::kDirections>(last);
+    limit_directions(x.v, last);
+    for_each_set_bit(x.held_directions(), [&](int k) { limit_directions(x.d[k], k < last ? k : last); });
+  }
+}
+template <class T>
+constexpr bool is_sparse_dual() {
+  if constexpr (is_dual<T>::value) {
+    return T::kSparse;
+  } else {
+    return false;
+  }
+}
+template <class T>
+constexpr bool is_uniform_nest() {
+  if constexpr (is_dual<T>::value && is_dual<typename T::Scalar>::value) {
+    return T::kDirections == T::Scalar::kDirections && is_uniform_nest<typename T::Scalar>();
+  } else {
+    return true;
+  }
+}
+}  // namespace detail
+
+/// out = ∂a/∂v_j for a dual `a` of a symmetric nest (seeded by set_symmetric_variable), with
+/// every derivative of out's layers: a.d[j] holds those along directions ≤ j, and the others,
+/// ∂²a/∂v_m∂v_j for m > j and higher, are read where the nest stores them, from a.d[m]. It is
+/// a.d[j] (0 where not held) at depth 1 and 2, whose innermost layer holds every direction.
+template <class T, int N>
+void symmetric_partial(const Dual<T, N>& a, int j, T& out) {
+  static_assert(detail::is_uniform_nest<Dual<T, N>>(),
+                "symmetric_partial: every layer of a symmetric nest has the same directions");
+  if constexpr (!detail::is_sparse_dual<T>()) {
+    if (j >= 0 && j < N && a.has_derivative(j)) {
+      out = a.d[j];
+    } else {
+      out = T(0.0);
+    }
+  } else {
+    using Mask = typename T::Mask;
+    symmetric_partial(a.v, j, out.v);
+    const Mask limit = a.allowed_directions() & detail::all_directions<N>();
+    const Mask up_to_j = detail::directions_up_to<N>(j);
+    const Mask in_j = a.has_derivative(j) ? a.d[j].held_directions() : Mask(0);
+    Mask held = 0;
+    detail::for_each_set_bit(((in_j & up_to_j) | (a.held_directions() & ~up_to_j)) & limit, [&](int m) {
+      if (m >= N) return;  // never (the masks have N bits); tells the compiler d[m] is in bounds
+      if (m <= j) {
+        out.d[m] = a.d[j].d[m];
+      } else if (a.d[m].has_derivative(j)) {
+        symmetric_partial(a.d[m], j, out.d[m]);
+      } else {
+        return;
+      }
+      held |= Mask(1) << m;
+    });
+    out.set_held_directions(held, limit);
   }
 }
 
@@ -597,7 +728,7 @@ Dual<T, N> operator*(const Dual<T, N>& a, const U& b) {
     r.v = a.v * b;
     detail::for_each_direction<Dual<T, N>>(a.held_directions(),
                                            [&](int k) { r.d[k] = a.d[k] * b; });
-    r.set_held_directions(a.held_directions());
+    r.set_held_directions(a.held_directions(), a.allowed_directions());
   }
   return r;
 }
@@ -628,7 +759,7 @@ Dual<T, N> operator/(const U& a, const Dual<T, N>& b) {
   const T scale = -r.v / b.v;  // d(a/b) = -a/b² db
   detail::for_each_direction<Dual<T, N>>(
       b.held_directions(), [&](int k) { detail::assign_product(r.d[k], scale, b.d[k]); });
-  r.set_held_directions(b.held_directions());
+  r.set_held_directions(b.held_directions(), b.allowed_directions());
   return r;
 }
 
@@ -683,7 +814,7 @@ Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
   r.v = f;
   for_each_direction<Dual<T, N>>(a.held_directions(),
                                  [&](int k) { assign_product(r.d[k], df, a.d[k]); });
-  r.set_held_directions(a.held_directions());
+  r.set_held_directions(a.held_directions(), a.allowed_directions());
   return r;
 }
 }  // namespace detail
@@ -888,7 +1019,7 @@ Dual<T, N> pow(const Dual<T, N>& a, const Dual<T, N>& b) {
     }
     held |= typename D::Mask(1) << k;
   });
-  r.set_held_directions(held);
+  r.set_held_directions(held, a.allowed_directions() & b.allowed_directions());
   return r;
 }
 /// atan2(y, x). ∂/∂y = x/r², ∂/∂x = -y/r² are formed as (x/r)/r with r = hypot(x, y), finite
@@ -912,7 +1043,7 @@ Dual<T, N> atan2(const Dual<T, N>& y, const Dual<T, N>& x) {
       if (detail::holds<D>(my, k)) detail::add_product(r.d[k], dy, y.d[k]);
     }
   });
-  r.set_held_directions(my | mx);
+  r.set_held_directions(my | mx, y.allowed_directions() & x.allowed_directions());
   return r;
 }
 /// √(x² + y²) without over- or underflow: the value is std::hypot's and the partials x/h, y/h
@@ -943,7 +1074,7 @@ Dual<T, N> hypot(const Dual<T, N>& x, const Dual<T, N>& y) {
       if (detail::holds<D>(my, k)) detail::add_product(r.d[k], cy, y.d[k]);
     }
   });
-  r.set_held_directions(mx | my);
+  r.set_held_directions(mx | my, x.allowed_directions() & y.allowed_directions());
   return r;
 }
 
