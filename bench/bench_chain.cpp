@@ -7,9 +7,10 @@
 //                             (bench/peer/generate_casadi_chain_peer.py), gcc -O3 -march=native
 // Every step includes y_r..y_r^(n) of the sine reference, as the controllers compute them.
 //
-// The dual path's recursion nests level K's duals inside level K+1's, so its stack grows
-// geometrically with n: its timing loop runs on a thread whose 256 MiB stack is filled with a
-// pattern first, and the counter stack_bytes reports how much of it the step overwrote.
+// The dual path's recursion nests level K's duals inside level K+1's, so its working set grows
+// geometrically with n (above 1 MiB it is on the heap, once per thread): its timing loop runs on
+// a thread whose 256 MiB stack is filled with a pattern first, and the counter stack_bytes
+// reports how much of it the step overwrote.
 #include <array>
 #include <cstddef>
 #include <cstdlib>
@@ -51,7 +52,7 @@ namespace {
 
 constexpr int kSmallestChain = 2;
 constexpr int kLargestChain = 8;
-constexpr std::size_t kChainStackBytes = std::size_t{256} << 20;  // n = 8 writes 62 MB of it
+constexpr std::size_t kChainStackBytes = std::size_t{256} << 20;  // n = 8 wrote 62 MB of it (2026-12-17)
 constexpr unsigned char kStackPattern = 0xA5;
 
 // Runs body() to completion on a fresh thread with a stack of `bytes` painted with a pattern;
@@ -115,6 +116,9 @@ const SineReference kReference{1.0, 1.0, 0.0, 0.0};
 template <class Controller>
 void time_controller(benchmark::State& state, const Controller& controller, ChainCase<Controller>& c) {
   typename Controller::Output out;
+  // The first call allocates the dual path's working set where it is too large for the stack
+  // (once per thread; TuningFunctionController::kStackWorkBytes).
+  controller.evaluate(c.x, c.theta_hat, c.rho_hat, c.t, out);
   const std::uint64_t allocations_before = heap_allocations();
   for (auto _ : state) {
     benchmark::DoNotOptimize(c.x);

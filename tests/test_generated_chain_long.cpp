@@ -1,7 +1,7 @@
 // The generated chain controllers of n = 7 and 8 equal the dual path at 1000 random states, as
 // test_generated_controller checks n = 2..6.
-// The dual path of these orders needs far more than the default stack: the comparison runs on
-// a thread with a 1 GiB stack.
+// The comparison runs on a thread with an 8 MiB stack, the default of most platforms' threads:
+// the dual path must fit in it at these orders (its working set lives on the heap there).
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -25,11 +25,13 @@
 namespace backstep {
 namespace {
 
+constexpr std::size_t kThreadStackBytes = std::size_t{8} << 20;
+
 template <class F>
-void on_large_stack(F& f) {
+void on_thread_with_an_8_mib_stack(F& f) {
   pthread_attr_t attributes;
   pthread_attr_init(&attributes);
-  pthread_attr_setstacksize(&attributes, std::size_t{1} << 30);
+  ASSERT_EQ(pthread_attr_setstacksize(&attributes, kThreadStackBytes), 0);
   pthread_t thread;
   auto trampoline = [](void* argument) -> void* {
     (*static_cast<F*>(argument))();
@@ -90,7 +92,7 @@ TEST(GeneratedController, EqualsTheDualPathOnTheChainsOfOrder7And8) {
     worst7 = worst_difference<backstep_generated::Chain7Law, 7>(7, overflows7);
     worst8 = worst_difference<backstep_generated::Chain8Law, 8>(8, overflows8);
   };
-  on_large_stack(body);
+  on_thread_with_an_8_mib_stack(body);
   EXPECT_LE(worst7, kTolerance);
   EXPECT_LE(worst8, kTolerance);
   RecordProperty("worst_relative_difference_n7", std::to_string(worst7));

@@ -85,7 +85,8 @@ struct ParametricChain {
   template <class S>
   std::array<S, p> phi(int i, const std::array<S, n>& x) const {
     using std::sin;
-    std::array<S, p> out{};
+    std::array<S, p> out;  // not out{}: that zero-fills every nested layer of a dual
+    out.fill(S(0.0));
     out[i] = sin(x[i]);
     return out;
   }

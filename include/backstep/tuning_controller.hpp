@@ -12,9 +12,13 @@
 // whose other components are identically zero, so no layer carries derivatives that are zero
 // by construction. Entries of w_K, τ_K and Σ z_k ∂α_{k-1}/∂Θ̂ that the plant's structure makes
 // zero are never formed, and the nested layers skip their zero components at run time
-// (dual.hpp). Every value is written where it is consumed: variables are seeded in place, and
-// products, quotients and the terms of ᾱ_K go straight into their results. Nothing is
-// allocated on the heap. What each of these buys is measured in docs/performance.md.
+// (dual.hpp). The layers of a level all differentiate the same variables, so they form a
+// symmetric nest (Dual::set_symmetric_variable) that computes each mixed partial once. Every
+// value is written where it is consumed: variables are seeded in place, and products,
+// quotients and the terms of ᾱ_K go straight into their results. A level's working set is on
+// the stack up to kStackWorkBytes and otherwise allocated once per thread, at its first
+// evaluation (evaluate is then not re-entrant from within the plant's functions on that
+// thread). What each of these buys is measured in docs/performance.md.
 //
 // Options (Gains::kappa_*, Gains::bounds; docs/projection-and-damping.md): nonlinear damping
 // is a term of ᾱ_i, so the nested duals differentiate it in later steps like the rest; the
@@ -26,9 +30,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 
 #include <Eigen/Cholesky>
@@ -141,7 +147,7 @@ class TuningFunctionController {
     const Variables<double> v = pack(x, theta_hat, rho_hat, t);
     const ReferenceDerivatives yr = reference_derivatives<n>(reference_, t);
     Recursion<double, n> top;
-    evaluate_level<n>(v, yr, top);
+    with_work<LevelWork<n, double>>([&](auto& work) { evaluate_level<n>(v, yr, work, top); });
     out.u = top.alpha;
     for (int i = 0; i < n; ++i) out.z(i) = top.z[i];
     multiply_gamma<n>(top.tau, out.theta_hat_dot);
@@ -179,10 +185,11 @@ class TuningFunctionController {
     return out;
   }
 
-  /// The error coordinates z(v). S is double, or nested duals every layer of which
-  /// differentiates all kVariables variables in order (as LyapunovFunction seeds them).
+  /// The error coordinates z(v). S is double, or Dual<double, kVariables> differentiating all
+  /// kVariables variables in order (as LyapunovFunction seeds them).
   template <class S>
   std::array<S, n> errors(const Variables<S>& v) const {
+    static_assert(nesting_depth<S>() <= 1, "errors: S is double or Dual<double, kVariables>");
     std::array<S, n> z{};
     const ReferenceDerivatives yr =
         reference_derivatives<n>(reference_, value_of(v[Structure::t_index]));
@@ -190,14 +197,12 @@ class TuningFunctionController {
       z[0] = v[0] - compose_with_derivatives<n>(yr.data(), v[Structure::t_index]);
     } else {
       // Level n-1 on layers restricted to α_{n-1}'s variables, scattered back into S.
-      constexpr int NA = Structure::alpha_variable_count(n - 1);
-      using R = typename UniformNest<nesting_depth<S>(), NA>::type;
-      static constexpr std::array<int, kVariables> slot = alpha_slots(n - 1);
+      using R = LevelScalar<n - 1, nesting_depth<S>()>;
       static constexpr auto to_full = variables_of<n - 1>();
-      Variables<R> vr;
-      seed_restricted(v, slot, vr);
+      Variables<double> values;
+      for (int m = 0; m < kVariables; ++m) values[m] = value_of(v[m]);
       Recursion<R, n - 1> below;
-      evaluate_level<n - 1>(vr, yr, below);
+      with_work<LevelWork<n - 1, R>>([&](auto& work) { evaluate_level<n - 1>(values, yr, work, below); });
       for (int i = 0; i < n - 1; ++i) scatter(below.z[i], to_full, z[i]);
       S alpha;
       scatter(below.alpha, to_full, alpha);
@@ -278,24 +283,38 @@ class TuningFunctionController {
     }
   }
 
-  // v (pure variables) re-seeded on restricted layers: variable m at slot[m] of every layer,
-  // or a constant where slot[m] < 0 (the level does not depend on it).
-  template <class S, class R>
-  static void seed_restricted(const Variables<S>& v, const std::array<int, kVariables>& slot,
+  // The variables at R, a symmetric nest: variable m at slot[m] of every layer, or a constant
+  // where slot[m] < 0 (the level does not depend on it).
+  template <class R>
+  static void seed_restricted(const Variables<double>& values, const std::array<int, kVariables>& slot,
                               Variables<R>& vr) {
     for (int m = 0; m < kVariables; ++m) {
       if constexpr (!is_dual<R>::value) {
-        vr[m] = value_of(v[m]);
+        vr[m] = values[m];
       } else if (slot[m] >= 0) {
-        vr[m].set_variable(value_of(v[m]), slot[m]);
+        vr[m].set_symmetric_variable(values[m], slot[m]);
       } else {
-        vr[m].set_constant(value_of(v[m]));
+        vr[m].set_constant(values[m]);
       }
     }
   }
 
+  // ∂α_{K-1}/∂v (α_{K-1}'s j-th variable) at level K's scalar S.
+  template <int K, class R, class S>
+  BACKSTEP_NOINLINE static void widen_partial(const R& alpha, int j, S& out) {
+    if (!alpha.has_derivative(j)) {
+      out = S(0.0);
+      return;
+    }
+    static constexpr auto widening = widening_map<K>();
+    typename R::Scalar partial;
+    symmetric_partial(alpha, j, partial);
+    scatter(partial, widening, out);
+  }
+
   // f = r written onto the wider layers of Full: component m of every restricted layer becomes
-  // component to_full[m] of Full's; Full's other components are zero.
+  // component to_full[m] of Full's; Full's other components are zero. to_full is increasing, so
+  // the symmetric nest's order (d[k] holds directions ≤ k) carries over.
   template <class Full, class Restricted, std::size_t W>
   static void scatter(const Restricted& r, const std::array<int, W>& to_full, Full& f) {
     if constexpr (is_dual<Full>::value) {
@@ -303,12 +322,20 @@ class TuningFunctionController {
       using Inner = typename Full::Scalar;
       scatter(r.v, to_full, f.v);
       if constexpr (Full::kSparse) {
-        typename Full::Mask held = 0;
+        using Mask = typename Full::Mask;
+        Mask held = 0;
         detail::for_each_direction<Restricted>(r.held_directions(), [&](int m) {
           scatter(r.d[m], to_full, f.d[to_full[m]]);
-          held |= typename Full::Mask(1) << to_full[m];
+          held |= Mask(1) << to_full[m];
         });
-        f.set_held_directions(held);
+        Mask allowed = detail::all_directions<Full::kDirections>();
+        if (const auto restricted = r.allowed_directions();
+            restricted != detail::all_directions<Restricted::kDirections>()) {
+          int last = -1;
+          for (auto rest = restricted; rest != 0; rest >>= 1) ++last;
+          allowed = last < 0 ? Mask(0) : detail::directions_up_to<Full::kDirections>(to_full[last]);
+        }
+        f.set_held_directions(held, allowed);
       } else {
         f.d.fill(Inner(0.0));
         for (std::size_t m = 0; m < W; ++m) f.d[to_full[m]] = r.d[m];
@@ -347,30 +374,88 @@ class TuningFunctionController {
     return slots;
   }
 
-  // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S.
-  // S is double (K = n) or nested duals whose every layer differentiates α_K's variables.
+  // The duals of the level that computes α_K: every layer differentiates α_K's variables.
+  template <int K, int Depth>
+  using LevelScalar = typename UniformNest<Depth, Structure::alpha_variable_count(K)>::type;
+
+  // What level K works on at its scalar S: level K-1's result one layer deeper, the
+  // variables, w_K, α_{K-1} and its gradient, ᾱ_K, and the levels below. Nested duals are
+  // large (at n = 8 a level's set is tens of MB), so evaluate() holds it on the stack only up
+  // to kStackWorkBytes, and otherwise in a block allocated once per thread (heap_work).
+  struct NoLevel {};
   template <int K, class S>
-  void evaluate_level(const Variables<S>& v, const ReferenceDerivatives& yr,
-                      Recursion<S, K>& out) const {
+  struct LevelWork {
+    using R = LevelScalar<K - 1, nesting_depth<S>() + 1>;
+    Recursion<R, K - 1> inner;
+    Variables<S> v;
+    std::array<S, n> x;
+    std::array<S, q> w;  // where tau_active<K>
+    S a;                 // α_{K-1}
+    std::array<S, Structure::alpha_variable_count(K - 1)> a_partials;
+    S alpha_bar;
+    std::conditional_t<(K >= 2), LevelWork<(K >= 2 ? K - 1 : 1), R>, NoLevel> below;
+  };
+  static constexpr std::size_t kStackWorkBytes = std::size_t(1) << 20;
+  // f(work) with a Work on the stack, or the calling thread's, allocated at its first use.
+  template <class Work, class F>
+  static void with_work(F&& f) {
+    if constexpr (sizeof(Work) <= kStackWorkBytes) {
+      Work work;
+      f(work);
+    } else {
+      thread_local const std::unique_ptr<Work> work(new Work);
+      f(*work);
+    }
+  }
+
+  // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S, from
+  // the variables' values. S is double (K = n) or nested duals whose every layer
+  // differentiates α_K's variables. Level K-1 runs first, one layer deeper, then the rest of
+  // level K (finish_level), so that the temporaries of one level are on the stack at a time.
+  template <int K, class S>
+  void evaluate_level(const Variables<double>& values, const ReferenceDerivatives& yr,
+                      LevelWork<K, S>& work, Recursion<S, K>& out) const {
     static_assert(K >= 1 && K <= n, "recursion level out of range");
+    if constexpr (K == 1) {
+      work.inner.alpha = reference_at<typename LevelWork<K, S>::R>(values, yr);
+    } else {
+      evaluate_level<K - 1>(values, yr, work.below, work.inner);
+    }
+    finish_level<K>(values, work, out);
+  }
+
+  // α_0 = y_r(t) on the duals of level 1.
+  template <class R>
+  BACKSTEP_NOINLINE R reference_at(const Variables<double>& values, const ReferenceDerivatives& yr) const {
+    static constexpr std::array<int, kVariables> slot = alpha_slots(0);
+    R t;
+    if (slot[Structure::t_index] >= 0) {
+      t.set_symmetric_variable(values[Structure::t_index], slot[Structure::t_index]);
+    } else {
+      t.set_constant(values[Structure::t_index]);
+    }
+    return compose_with_derivatives<n>(yr.data(), t);
+  }
+
+  template <int K, class S>
+  BACKSTEP_NOINLINE void finish_level(const Variables<double>& values, LevelWork<K, S>& work,
+                                      Recursion<S, K>& out) const {
+    using R = typename LevelWork<K, S>::R;
+    const Recursion<R, K - 1>& inner = work.inner;
     constexpr int i = K - 1;
     constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
     constexpr int NA = Structure::alpha_variable_count(kPrevious);
     static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
-    // Level K-1 runs on R: one more layer than S, every layer over α_{K-1}'s variables.
-    using R = typename UniformNest<nesting_depth<S>() + 1, NA>::type;
     using RS = typename R::Scalar;
     static constexpr auto widening = widening_map<K>();
     auto widen = [](const RS& restricted, S& wide) { scatter(restricted, widening, wide); };
 
+    // v at S: the variables α_K depends on, seeded as the level above differentiates them.
+    Variables<S>& v = work.v;
+    seed_restricted(values, alpha_slots(K), v);
+
     // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
-    Variables<R> vr;
-    seed_restricted(v, slot, vr);
-    Recursion<R, K - 1> inner;
-    if constexpr (K == 1) {
-      inner.alpha = compose_with_derivatives<n>(yr.data(), vr[Structure::t_index]);
-    } else {
-      evaluate_level<K - 1>(vr, yr, inner);
+    if constexpr (K >= 2) {
       for (int k = 0; k < K - 1; ++k) widen(inner.z[k].v, out.z[k]);
       for (int j = 0; j < q; ++j) {
         if (tau_active<K - 1>(j)) widen(inner.tau[j].v, out.tau[j]);  // τ_{K-1} for now
@@ -383,78 +468,35 @@ class TuningFunctionController {
       }
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
-    const R& a_restricted = inner.alpha;
-    struct Widened {
-      S v;
-      std::array<S, NA> d;
-    } a;
-    widen(a_restricted.v, a.v);
-    for (int j = 0; j < NA; ++j) {
-      if (a_restricted.has_derivative(j)) {
-        widen(a_restricted.d[j], a.d[j]);
-      } else {
-        a.d[j] = S(0.0);
-      }
-    }
-    auto partial = [&a](int m) -> const S& { return a.d[slot[m]]; };
+    const S& a = work.a;
+    std::array<S, NA>& a_partials = work.a_partials;
+    widen(inner.alpha.v, work.a);
+    for (int j = 0; j < NA; ++j) widen_partial<K>(inner.alpha, j, a_partials[j]);
+    auto partial = [&a_partials](int m) -> const S& { return a_partials[slot[m]]; };
 
     // --- plant functions at S ---------------------------------------------------------------
-    std::array<S, n> x;
+    std::array<S, n>& x = work.x;
     for (int k = 0; k < n; ++k) x[k] = v[Structure::x_offset + k];
     const auto theta_hat = [&v](int j) -> const S& { return v[Structure::theta_offset + j]; };
 
     // z_K
     S& z = out.z[i];
-    detail::assign_sum<-1>(z, x[i], a.v);
+    detail::assign_sum<-1>(z, x[i], a);
 
     // w_K = [φ_K; 0] - Σ_{k<K} ∂a/∂x_k F_k  [+ β_{K-1} z_{K-1} e(b_{K-1})]
     // ζ_K = -∂a/∂t - Σ_{k<K} ∂a/∂x_k f_k - Σ_{k∈U,k<K} ∂a/∂ϱ̂_k ϱ̇_k  [+ β_{K-1} z_{K-1}]
-    std::array<S, q> w;  // where tau_active<K>
-    {
-      const std::array<S, p> phi = plant_.phi(i, x);
-      for (int j = 0; j < p; ++j)
-        if (tau_active<K>(j)) w[j] = phi[j];
-      for (int j = p; j < q; ++j)
-        if (tau_active<K>(j)) w[j] = S(0.0);
-    }
+    std::array<S, q>& w = work.w;  // where tau_active<K>
+    start_regressor<K>(x, w);
     static_assert([] {
       for (int k = 0; k < i; ++k)
         if (!Structure::alpha_depends_on(kPrevious, Structure::x_offset + k)) return false;
       return true;
     }(), "α_{K-1} depends on every x_k, k < K-1");
     // ᾱ_K accumulates -ζ_K first (the terms of ζ_K with their signs flipped).
-    S alpha_bar = partial(Structure::t_index);
-    for (int k = 0; k < i; ++k) {
-      const S& dadx = partial(Structure::x_offset + k);
-      const S beta_k = plant_.beta(k, x);
-      const S drive = beta_k * x[k + 1];  // β_k x_{k+1}
-      const std::array<S, p> phi_k = plant_.phi(k, x);
-      for (int j = 0; j < p; ++j) {
-        if (Structure::theta_first_step(j) > k) continue;  // promised zero
-        detail::add_product<-1>(w[j], dadx, phi_k[j]);
-      }
-      if (const int b = Structure::kBIndex[k]; b >= 0) {
-        detail::add_product<-1>(w[b], dadx, drive);  // F_k's b_k component
-      } else if (!Structure::is_unknown(k)) {
-        detail::add_product(alpha_bar, dadx, drive);  // f_k
-      }
-      if constexpr (r > 0) {
-        if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
-          const int mr = Structure::rho_offset + k_rho;
-          if (slot[mr] >= 0) detail::add_product(alpha_bar, partial(mr), out.rho_dot[k_rho]);
-        }
-      }
-      if constexpr (i >= 1) {
-        if (k == i - 1) {
-          // β_{K-1} z_{K-1}: cancels b_{K-1} β_{K-1} z_{K-1} z_K
-          if constexpr (Structure::kBIndex[i - 1] >= 0) {
-            detail::add_product(w[Structure::kBIndex[i - 1]], beta_k, out.z[i - 1]);
-          } else if (!Structure::is_unknown(i - 1)) {
-            detail::add_product<-1>(alpha_bar, beta_k, out.z[i - 1]);
-          }
-        }
-      }
-    }
+    S& alpha_bar = work.alpha_bar;
+    alpha_bar = partial(Structure::t_index);
+    if constexpr (K >= 2)
+      for (int k = 0; k < i; ++k) add_drift_terms<K>(k, x, a_partials, out, w, alpha_bar);
 
     // τ_K = τ_{K-1} + w_K z_K
     for (int j = 0; j < q; ++j)
@@ -503,10 +545,61 @@ class TuningFunctionController {
     }
   }
 
+  // w_K = [φ_K; 0] where tau_active<K>, before the terms of the steps below.
+  template <int K, class S>
+  BACKSTEP_NOINLINE void start_regressor(const std::array<S, n>& x, std::array<S, q>& w) const {
+    const std::array<S, p> phi = plant_.phi(K - 1, x);
+    for (int j = 0; j < p; ++j)
+      if (tau_active<K>(j)) w[j] = phi[j];
+    for (int j = p; j < q; ++j)
+      if (tau_active<K>(j)) w[j] = S(0.0);
+  }
+
+  // The terms of w_K and ζ_K (into ᾱ_K) from step k < K-1 of the drift: ∂a/∂x_k times
+  // φ_k, f_k or the b_k component of F_k, ∂a/∂ϱ̂_k ϱ̇_k, and β_{K-1} z_{K-1} at k = K-2. A
+  // function of its own, so that the plant's temporaries of one k live on the stack at a time.
+  template <int K, class S, std::size_t NA>
+  BACKSTEP_NOINLINE void add_drift_terms(int k, const std::array<S, n>& x, const std::array<S, NA>& a_d,
+                                         const Recursion<S, K>& out, std::array<S, q>& w, S& alpha_bar) const {
+    constexpr int i = K - 1;
+    static constexpr std::array<int, kVariables> slot = alpha_slots(K - 1);
+    auto partial = [&a_d](int m) -> const S& { return a_d[slot[m]]; };
+    const S& dadx = partial(Structure::x_offset + k);
+    const S beta_k = plant_.beta(k, x);
+    S drive;  // β_k x_{k+1}
+    detail::assign_product(drive, beta_k, x[k + 1]);
+    const std::array<S, p> phi_k = plant_.phi(k, x);
+    for (int j = 0; j < p; ++j) {
+      if (Structure::theta_first_step(j) > k) continue;  // promised zero
+      detail::add_product<-1>(w[j], dadx, phi_k[j]);
+    }
+    if (const int b = Structure::kBIndex[k]; b >= 0) {
+      detail::add_product<-1>(w[b], dadx, drive);  // F_k's b_k component
+    } else if (!Structure::is_unknown(k)) {
+      detail::add_product(alpha_bar, dadx, drive);  // f_k
+    }
+    if constexpr (r > 0) {
+      if (const int k_rho = Structure::kRhoIndex[k]; k_rho >= 0) {
+        const int mr = Structure::rho_offset + k_rho;
+        if (slot[mr] >= 0) detail::add_product(alpha_bar, partial(mr), out.rho_dot[k_rho]);
+      }
+    }
+    if constexpr (i >= 1) {
+      if (k == i - 1) {
+        // β_{K-1} z_{K-1}: cancels b_{K-1} β_{K-1} z_{K-1} z_K
+        if constexpr (Structure::kBIndex[i - 1] >= 0) {
+          detail::add_product(w[Structure::kBIndex[i - 1]], beta_k, out.z[i - 1]);
+        } else if (!Structure::is_unknown(i - 1)) {
+          detail::add_product<-1>(alpha_bar, beta_k, out.z[i - 1]);
+        }
+      }
+    }
+  }
+
   // ᾱ_K −= d_K z_K, d_K = κ_w w_KᵀΓw_K + κ_θ (∂a/∂Θ̂)Γ(∂a/∂Θ̂)ᵀ + κ_x Σ_{k<K} (∂a/∂x_k)²
   // (a = α_{K-1}); only the terms whose gain is nonzero are formed.
   template <int K, class S, class Partial>
-  void add_damping(S& alpha_bar, const S& z, const std::array<S, q>& w, Partial partial) const {
+  BACKSTEP_NOINLINE void add_damping(S& alpha_bar, const S& z, const std::array<S, q>& w, Partial partial) const {
     constexpr int i = K - 1;
     static constexpr std::array<int, kVariables> slot = alpha_slots(K - 1);
     S d(0.0);
@@ -549,7 +642,7 @@ class TuningFunctionController {
   // out += Σ_j c(j) (Γ in)_j over the j where has_c(j) (a subset of tau_active<K>), reading
   // `in` where tau_active<K>. With a diagonal Γ each term is one scaled product.
   template <int K, class S, class HasC, class C>
-  void add_gamma_form(S& out, HasC has_c, C c, const std::array<S, q>& in) const {
+  BACKSTEP_NOINLINE void add_gamma_form(S& out, HasC has_c, C c, const std::array<S, q>& in) const {
     if (gamma_is_diagonal_) {
       for (int j = 0; j < q; ++j)
         if (has_c(j)) detail::add_scaled_product(out, gains_.Gamma(j, j), c(j), in[j]);
@@ -563,11 +656,17 @@ class TuningFunctionController {
 
   // out = Γ in, reading only the entries of `in` where tau_active<K>; all of `out` is written.
   template <int K, class S, class Out>
-  void multiply_gamma(const std::array<S, q>& in, Out& out) const {
+  BACKSTEP_NOINLINE void multiply_gamma(const std::array<S, q>& in, Out& out) const {
     for (int j = 0; j < q; ++j) {
       S sum(0.0);
       for (int l = 0; l < q; ++l)
-        if (tau_active<K>(l)) sum += gains_.Gamma(j, l) * in[l];
+        if (tau_active<K>(l)) {
+          if constexpr (is_dual<S>::value) {
+            detail::add_scaled(sum, gains_.Gamma(j, l), in[l]);
+          } else {
+            sum += gains_.Gamma(j, l) * in[l];
+          }
+        }
       out[j] = sum;
     }
   }
