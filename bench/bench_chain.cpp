@@ -52,7 +52,7 @@ namespace {
 
 constexpr int kSmallestChain = 2;
 constexpr int kLargestChain = 8;
-constexpr std::size_t kChainStackBytes = std::size_t{256} << 20;  // n = 8 wrote 62 MB of it (2026-12-17)
+constexpr std::size_t kChainStackBytes = std::size_t{256} << 20;  // room for the dual path's stack at any n
 constexpr unsigned char kStackPattern = 0xA5;
 
 // Runs body() to completion on a fresh thread with a stack of `bytes` painted with a pattern;

@@ -380,8 +380,8 @@ class TuningFunctionController {
 
   // What level K works on at its scalar S: level K-1's result one layer deeper, the
   // variables, w_K, α_{K-1} and its gradient, ᾱ_K, and the levels below. Nested duals are
-  // large (at n = 8 a level's set is tens of MB), so evaluate() holds it on the stack only up
-  // to kStackWorkBytes, and otherwise in a block allocated once per thread (heap_work).
+  // large (they grow geometrically with n), so evaluate() holds it on the stack only up
+  // to kStackWorkBytes, and otherwise in a block allocated once per thread (with_work).
   struct NoLevel {};
   template <int K, class S>
   struct LevelWork {
