@@ -656,7 +656,6 @@ void symmetric_partial(const Dual<T, N>& a, int j, T& out) {
     const Mask in_j = a.has_derivative(j) ? a.d[j].held_directions() : Mask(0);
     Mask held = 0;
     detail::for_each_set_bit(((in_j & up_to_j) | (a.held_directions() & ~up_to_j)) & limit, [&](int m) {
-      if (m >= N) return;  // never (the masks have N bits); tells the compiler d[m] is in bounds
       if (m <= j) {
         out.d[m] = a.d[j].d[m];
       } else if (a.d[m].has_derivative(j)) {

@@ -288,14 +288,17 @@ class TuningFunctionController {
   template <class R>
   static void seed_restricted(const Variables<double>& values, const std::array<int, kVariables>& slot,
                               Variables<R>& vr) {
-    for (int m = 0; m < kVariables; ++m) {
-      if constexpr (!is_dual<R>::value) {
-        vr[m] = values[m];
-      } else if (slot[m] >= 0) {
-        vr[m].set_symmetric_variable(values[m], slot[m]);
-      } else {
-        vr[m].set_constant(values[m]);
-      }
+    for (int m = 0; m < kVariables; ++m) seed_one(values[m], slot[m], vr[m]);
+  }
+  // One variable at R: seeded at `slot` of every layer, or a constant where slot < 0.
+  template <class R>
+  static void seed_one(double value, int slot, R& r) {
+    if constexpr (!is_dual<R>::value) {
+      r = value;
+    } else if (slot >= 0) {
+      r.set_symmetric_variable(value, slot);
+    } else {
+      r.set_constant(value);
     }
   }
 
@@ -427,13 +430,8 @@ class TuningFunctionController {
   // α_0 = y_r(t) on the duals of level 1.
   template <class R>
   BACKSTEP_NOINLINE R reference_at(const Variables<double>& values, const ReferenceDerivatives& yr) const {
-    static constexpr std::array<int, kVariables> slot = alpha_slots(0);
     R t;
-    if (slot[Structure::t_index] >= 0) {
-      t.set_symmetric_variable(values[Structure::t_index], slot[Structure::t_index]);
-    } else {
-      t.set_constant(values[Structure::t_index]);
-    }
+    seed_one(values[Structure::t_index], Structure::alpha_slot(0, Structure::t_index), t);
     return compose_with_derivatives<n>(yr.data(), t);
   }
 
@@ -660,13 +658,7 @@ class TuningFunctionController {
     for (int j = 0; j < q; ++j) {
       S sum(0.0);
       for (int l = 0; l < q; ++l)
-        if (tau_active<K>(l)) {
-          if constexpr (is_dual<S>::value) {
-            detail::add_scaled(sum, gains_.Gamma(j, l), in[l]);
-          } else {
-            sum += gains_.Gamma(j, l) * in[l];
-          }
-        }
+        if (tau_active<K>(l)) detail::add_scaled(sum, gains_.Gamma(j, l), in[l]);
       out[j] = sum;
     }
   }
