@@ -1,8 +1,9 @@
 # backstep::ehss_simulation: the EHSS scenario runner, compiled once for the front ends.
-# The runner, one file per concern (the rules, what the runs share, the adaptive controller's
+# The runner, one file per concern (the fields, the rules, what the runs share, the adaptive controller's
 # runs, PID's); the benchmark compiles the same files itself (bench/CMakeLists.txt).
 set(backstep_ehss_runner_sources
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_simulation.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_schema.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_rules.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_runner.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_adaptive.cpp

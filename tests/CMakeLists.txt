@@ -39,6 +39,7 @@ if(TARGET backstep_ehss_simulation)
   backstep_add_test(test_ehss_study LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_integrators LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_options LIBS backstep::ehss_simulation)
+  backstep_add_test(test_ehss_scenario_schema LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_scenario_file LIBS backstep::ehss_simulation)
   target_compile_definitions(test_ehss_scenario_file PRIVATE
     BACKSTEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

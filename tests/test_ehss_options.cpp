@@ -5,17 +5,20 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include <gtest/gtest.h>
 
 #include "backstep/scenarios/ehss_options.hpp"
+#include "backstep/scenarios/ehss_scenario_schema.hpp"
 
 namespace {
 
+using backstep::sim::EhssFieldInput;
 using backstep::sim::EhssOptionError;
 using backstep::sim::EhssRunOptions;
 using backstep::sim::EhssScenario;
-using backstep::sim::ehss_option_for_field;
+using backstep::sim::ehss_flag_of_field;
 using backstep::sim::ehss_scenario_from_options;
 using backstep::sim::find_ehss_scenario_problem;
 using backstep::sim::find_row_limit_problem;
@@ -29,6 +32,8 @@ std::optional<EhssOptionError> refusal_of(const EhssRunOptions& o) {
     return e;
   }
 }
+
+void give(EhssRunOptions& o, const char* keyword, EhssFieldInput value) { o.fields.emplace_back(keyword, std::move(value)); }
 
 TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
   const auto s = ehss_scenario_from_options(EhssRunOptions{});
@@ -52,22 +57,22 @@ TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
 
 TEST(EhssOptions, EveryOptionReachesTheScenario) {
   EhssRunOptions o;
-  o.reference_case = "sine";
-  o.gains = {1, 2, 3, 4, 5};
-  o.gamma = 0.5;
-  o.plant = "matched";
-  o.controller = "dual";
-  o.relative_tolerance = 1e-6;
-  o.absolute_tolerance = 1e-9;
-  o.output_step_s = 2e-3;
-  o.max_steps = 1000;
-  o.sample_rate_hz = 5000;
-  o.noise = true;
-  o.noise_scale = 0.5;
-  o.seed = 42;
-  o.delay_samples = 1;
-  o.spool_limit_m = 4e-3;
-  o.design = "robust";
+  give(o, "gains", std::vector<double>{1, 2, 3, 4, 5});
+  give(o, "gamma", 0.5);
+  give(o, "plant", std::string("matched"));
+  give(o, "controller", std::string("dual"));
+  give(o, "rtol", 1e-6);
+  give(o, "atol", 1e-9);
+  give(o, "output_step", 2e-3);
+  give(o, "max_steps", 1000LL);
+  give(o, "sample_rate", 5000LL);  // an integer for a real field
+  give(o, "noise", true);
+  give(o, "noise_scale", 0.5);
+  give(o, "seed", 42LL);
+  give(o, "delay_samples", 1LL);
+  give(o, "spool_limit", 4e-3);
+  give(o, "design", std::string("robust"));
+  give(o, "case", std::string("sine"));  // the case chooses the defaults wherever it stands
   const auto s = ehss_scenario_from_options(o);
   EXPECT_EQ(s.reference_case, backstep::sim::EhssCase::sine);
   EXPECT_EQ(s.simulation.duration_s, 10.0);  // the sine's default
@@ -89,7 +94,7 @@ TEST(EhssOptions, EveryOptionReachesTheScenario) {
 
   EhssRunOptions modes;
   modes.modes = true;
-  modes.duration_s = 0.5;
+  give(modes, "duration", 0.5);
   const auto m = ehss_scenario_from_options(modes);
   EXPECT_EQ(m.modes_interval_s, backstep::sim::kModesInterval_s);
   EXPECT_EQ(m.simulation.duration_s, 0.5);
@@ -111,7 +116,7 @@ class EhssOptionsRefusal : public ::testing::TestWithParam<Refusal> {};
 
 TEST_P(EhssOptionsRefusal, ThrowsNamingTheOption) {
   EhssRunOptions o;
-  o.duration_s = 0.01;
+  give(o, "duration", 0.01);
   EhssScenario scenario = ehss_scenario_from_options(o);
   GetParam().change(o);
   const auto refusal = refusal_of(o);
@@ -124,8 +129,8 @@ TEST_P(EhssOptionsRefusal, ThrowsNamingTheOption) {
   GetParam().same_in_scenario(scenario);
   const auto problem = find_ehss_scenario_problem(scenario);
   ASSERT_TRUE(problem.has_value());
-  ASSERT_NE(ehss_option_for_field(problem->field), nullptr) << problem->field;
-  EXPECT_STREQ(ehss_option_for_field(problem->field), GetParam().option) << problem->field;
+  ASSERT_NE(ehss_flag_of_field(problem->field), nullptr) << problem->field;
+  EXPECT_STREQ(ehss_flag_of_field(problem->field), GetParam().option) << problem->field;
   EXPECT_EQ(message, std::string(GetParam().option) + ": " + problem->message);
 }
 
@@ -135,40 +140,60 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 INSTANTIATE_TEST_SUITE_P(
     BadOptions, EhssOptionsRefusal,
     ::testing::Values(
-        Refusal{"case", [](EhssRunOptions& o) { o.reference_case = "ramp"; }, "case", "must be one of step, sine"},
-        Refusal{"duration0", [](EhssRunOptions& o) { o.duration_s = 0.0; }, "duration", "must be positive"},
-        Refusal{"durationInf", [](EhssRunOptions& o) { o.duration_s = kInf; }, "duration", "finite"},
-        Refusal{"fourGains", [](EhssRunOptions& o) { o.gains = {1, 2, 3, 4}; }, "gains", "exactly 5"},
-        Refusal{"zeroGain", [](EhssRunOptions& o) { o.gains = {1, 2, 0, 4, 5}; }, "gains", "positive"},
-        Refusal{"nanGain", [](EhssRunOptions& o) { o.gains = {1, 2, kNan, 4, 5}; }, "gains", "finite"},
-        Refusal{"gammaNegative", [](EhssRunOptions& o) { o.gamma = -1; }, "gamma", "must be 0 or from"},
-        Refusal{"gammaHuge", [](EhssRunOptions& o) { o.gamma = 1e300; }, "gamma", "must be 0 or from"},
-        Refusal{"gammaTiny", [](EhssRunOptions& o) { o.gamma = 1e-300; }, "gamma", "must be 0 or from"},
-        Refusal{"plant", [](EhssRunOptions& o) { o.plant = "toy"; }, "plant", "real, matched"},
-        Refusal{"controller", [](EhssRunOptions& o) { o.controller = "x"; }, "controller", "closed-form, dual"},
-        Refusal{"rtol0", [](EhssRunOptions& o) { o.relative_tolerance = 0; }, "rtol", "must be positive, got 0"},
-        Refusal{"atolSubnormal", [](EhssRunOptions& o) { o.absolute_tolerance = 1e-320; }, "atol", "out of range"},
-        Refusal{"outputStepLong", [](EhssRunOptions& o) { o.output_step_s = 0.5; }, "output-step", "duration",
+        Refusal{"case", [](EhssRunOptions& o) { give(o, "case", std::string("ramp")); }, "case",
+                "must be one of step, sine"},
+        Refusal{"caseNotText", [](EhssRunOptions& o) { give(o, "case", 1LL); }, "case", "expected a text"},
+        Refusal{"unknown", [](EhssRunOptions& o) { give(o, "mass", 1.0); }, "mass", "is not an option"},
+        Refusal{"duration0", [](EhssRunOptions& o) { give(o, "duration", 0.0); }, "duration", "must be positive"},
+        Refusal{"durationInf", [](EhssRunOptions& o) { give(o, "duration", kInf); }, "duration", "finite"},
+        Refusal{"durationText", [](EhssRunOptions& o) { give(o, "duration", std::string("2")); }, "duration",
+                "expected a number"},
+        Refusal{"fourGains", [](EhssRunOptions& o) { give(o, "gains", std::vector<double>{1, 2, 3, 4}); }, "gains",
+                "exactly 5"},
+        Refusal{"fourGainsText", [](EhssRunOptions& o) { give(o, "gains", std::string("1,2,3,4")); }, "gains",
+                "exactly 5"},
+        Refusal{"zeroGain", [](EhssRunOptions& o) { give(o, "gains", std::vector<double>{1, 2, 0, 4, 5}); }, "gains",
+                "entry 3 must be positive"},
+        Refusal{"nanGain", [](EhssRunOptions& o) { give(o, "gains", std::vector<double>{1, 2, kNan, 4, 5}); },
+                "gains", "finite"},
+        Refusal{"gammaNegative", [](EhssRunOptions& o) { give(o, "gamma", -1.0); }, "gamma", "must be 0 or from"},
+        Refusal{"gammaHuge", [](EhssRunOptions& o) { give(o, "gamma", 1e300); }, "gamma", "must be 0 or from"},
+        Refusal{"gammaTiny", [](EhssRunOptions& o) { give(o, "gamma", 1e-300); }, "gamma", "must be 0 or from"},
+        Refusal{"plant", [](EhssRunOptions& o) { give(o, "plant", std::string("toy")); }, "plant", "real, matched"},
+        Refusal{"controller", [](EhssRunOptions& o) { give(o, "controller", std::string("x")); }, "controller",
+                "closed-form, dual"},
+        Refusal{"rtol0", [](EhssRunOptions& o) { give(o, "rtol", 0.0); }, "rtol", "must be positive and finite, got 0"},
+        Refusal{"atolSubnormal", [](EhssRunOptions& o) { give(o, "atol", 1e-320); }, "atol", "out of range"},
+        Refusal{"outputStepLong", [](EhssRunOptions& o) { give(o, "output_step", 0.5); }, "output-step", "duration",
                 [](EhssScenario& s) { s.simulation.output_step_s = 0.5; }},
-        Refusal{"maxSteps0", [](EhssRunOptions& o) { o.max_steps = 0; }, "max-steps", "positive integer"},
+        Refusal{"maxSteps0", [](EhssRunOptions& o) { give(o, "max_steps", 0LL); }, "max-steps", "from 1 to"},
+        Refusal{"maxStepsReal", [](EhssRunOptions& o) { give(o, "max_steps", 1.5); }, "max-steps",
+                "expected an integer"},
         Refusal{"maxRows0", [](EhssRunOptions& o) { o.max_rows = 0; }, "max-rows", "from 1 to"},
-        Refusal{"tooManyRows", [](EhssRunOptions& o) { o.output_step_s = 1e-12; }, "max-rows", "rows"},
-        Refusal{"sampleRateNegative", [](EhssRunOptions& o) { o.sample_rate_hz = -5; }, "sample-rate", ">= 0"},
-        Refusal{"samplePeriodLong", [](EhssRunOptions& o) { o.sample_rate_hz = 10; }, "sample-rate", "period",
+        Refusal{"tooManyRows", [](EhssRunOptions& o) { give(o, "output_step", 1e-12); }, "max-rows", "rows"},
+        Refusal{"sampleRateNegative", [](EhssRunOptions& o) { give(o, "sample_rate", -5.0); }, "sample-rate", ">= 0"},
+        Refusal{"samplePeriodLong", [](EhssRunOptions& o) { give(o, "sample_rate", 10.0); }, "sample-rate", "period",
                 [](EhssScenario& s) { s.sampling.sample_rate_hz = 10; }},
-        Refusal{"noiseContinuous", [](EhssRunOptions& o) { o.noise = true; }, "noise", "sample rate",
+        Refusal{"noiseContinuous", [](EhssRunOptions& o) { give(o, "noise", true); }, "noise", "sample rate",
                 [](EhssScenario& s) { s.sampling.noise = true; }},
-        Refusal{"noiseScale", [](EhssRunOptions& o) { o.noise_scale = -1; }, "noise-scale", ">= 0"},
-        Refusal{"delayNegative", [](EhssRunOptions& o) { o.delay_samples = -1; }, "delay-samples", "from 0 to"},
-        Refusal{"delayContinuous", [](EhssRunOptions& o) { o.delay_samples = 2; }, "delay-samples", "sample rate",
-                [](EhssScenario& s) { s.sampling.delay_samples = 2; }},
-        Refusal{"spoolLimit0", [](EhssRunOptions& o) { o.spool_limit_m = 0.0; }, "spool-limit", "positive"},
-        Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; o.sample_rate_hz = 5000; }, "modes", "continuous",
+        Refusal{"noiseWord", [](EhssRunOptions& o) { give(o, "noise", std::string("loud")); }, "noise",
+                "one of off, on"},
+        Refusal{"noiseScale", [](EhssRunOptions& o) { give(o, "noise_scale", -1.0); }, "noise-scale", ">= 0"},
+        Refusal{"delayNegative", [](EhssRunOptions& o) { give(o, "delay_samples", -1LL); }, "delay-samples",
+                "from 0 to"},
+        Refusal{"delayContinuous", [](EhssRunOptions& o) { give(o, "delay_samples", 2LL); }, "delay-samples",
+                "sample rate", [](EhssScenario& s) { s.sampling.delay_samples = 2; }},
+        Refusal{"spoolLimitNegative", [](EhssRunOptions& o) { give(o, "spool_limit", -1e-3); }, "spool-limit", ">= 0"},
+        Refusal{"sensorsTwice", [](EhssRunOptions& o) { give(o, "sensors", std::vector<std::string>{"x_L", "x_L"}); },
+                "sensors", "named twice"},
+        Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; give(o, "sample_rate", 5000.0); }, "modes",
+                "continuous",
                 [](EhssScenario& s) {
                   s.modes_interval_s = backstep::sim::kModesInterval_s;
                   s.sampling.sample_rate_hz = 5000;
                 }},
-        Refusal{"design", [](EhssRunOptions& o) { o.design = "bold"; }, "design", "thesis, robust"}));
+        Refusal{"design", [](EhssRunOptions& o) { give(o, "design", std::string("bold")); }, "design",
+                "thesis, robust"}));
 
 TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
   EhssScenario s = EhssScenario::defaults(backstep::sim::EhssCase::step);
@@ -193,7 +218,7 @@ TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
 
 TEST(EhssOptions, TheRowLimitIsTheLibrarysOneRule) {
   EhssRunOptions o;
-  o.duration_s = 0.02;
+  give(o, "duration", 0.02);
   o.max_rows = 20;
   EhssRunOptions accepted = o;
   accepted.max_rows = 21;
@@ -205,9 +230,16 @@ TEST(EhssOptions, TheRowLimitIsTheLibrarysOneRule) {
 }
 
 TEST(EhssOptions, AFieldNoOptionSetsHasNoOption) {
-  EXPECT_EQ(ehss_option_for_field("plant.mass_kg"), nullptr);
-  EXPECT_EQ(ehss_option_for_field("sampling.noise_channel_scale"), nullptr);
-  EXPECT_STREQ(ehss_option_for_field("controller.gamma"), "gamma");
+  EXPECT_EQ(ehss_flag_of_field("plant.mass_kg"), nullptr);
+  EXPECT_EQ(ehss_flag_of_field("sampling.noise_channel_scale"), nullptr);
+  EXPECT_STREQ(ehss_flag_of_field("controller.gamma"), "gamma");
+  EXPECT_STREQ(ehss_flag_of_field("modes_interval_s"), "modes");
+}
+
+TEST(EhssOptions, ASpoolLimitOfZeroMeansNoneAsInAScenarioFile) {
+  EhssRunOptions o;
+  give(o, "spool_limit", 0.0);
+  EXPECT_EQ(ehss_scenario_from_options(o).spool_command_limit_m, 0.0);
 }
 
 }  // namespace

@@ -231,7 +231,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadFile{"gains_too_few", "[controller]\nc = [1, 2, 3]\n",
                 "rig.toml:2:5: controller.c: expected an array of 5 numbers, got an array of 3"},
         BadFile{"gain_zero", "[controller]\nc = [100, 100, 0, 50, 50]\n",
-                "rig.toml:2:5: controller.c: gain c3 must be positive and finite"},
+                "rig.toml:2:5: controller.c: entry 3 must be positive and finite, got 0"},
         BadFile{"gamma_negative", "[controller]\ngamma = -1\n", "rig.toml:2:9: controller.gamma: must be 0 or from 1e-100 to 1e+100, got -1"},
         BadFile{"gamma_underflows", "[controller]\ngamma = 1e-303\n", "rig.toml:2:9: controller.gamma: must be 0 or from 1e-100 to 1e+100, got 1e-303"},
         // C_tm* = 0 leaves its Γ entry 0: adaptation would need a positive definite Γ.
@@ -256,7 +256,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadFile{"duration_below_the_default_output_step", "[simulation]\nduration_s = 1e-4\n",
                 "rig.toml: simulation.output_step_s: output step must not exceed the duration"},
         BadFile{"cvode_order_beyond_five", "[simulation.cvode]\nmax_order = 7\n",
-                "rig.toml:2:13: simulation.cvode.max_order: CvodeOptions::max_order must be in 1..5"},
+                "rig.toml:2:13: simulation.cvode.max_order: must be an integer from 1 to 5, got 7"},
         BadFile{"tolerance_zero", "[simulation.cvode]\nrelative_tolerance = 0.0\n",
                 "rig.toml:2:22: simulation.cvode.relative_tolerance"},
         BadFile{"table_where_a_value_belongs", "[controller.gamma]\nx = 1\n", "controller.gamma: unknown table"}),

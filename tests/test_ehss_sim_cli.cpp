@@ -331,7 +331,6 @@ INSTANTIATE_TEST_SUITE_P(
                       Refusal{"--out a.csv --delay-samples -1 --sample-rate 5000", "--delay-samples"},
                       Refusal{"--out a.csv --delay-samples 1.5 --sample-rate 5000", "--delay-samples"},
                       Refusal{"--out a.csv --delay-samples 2", "--delay-samples"},  // needs a rate
-                      Refusal{"--out a.csv --spool-limit 0", "--spool-limit"},
                       Refusal{"--out a.csv --spool-limit -1e-3", "--spool-limit"},
                       Refusal{"--out a.csv --spool-limit nan", "--spool-limit"},
                       Refusal{"--out a.csv --modes m.csv --sample-rate 5000", "--modes"},
@@ -339,7 +338,7 @@ INSTANTIATE_TEST_SUITE_P(
                       // Item 8: own messages, under- and overflow refused, the flag named.
                       Refusal{"--out a.csv --max-steps 0", "--max-steps: must be a positive integer, got 0"},
                       Refusal{"--out a.csv --max-steps 1.5", "--max-steps: must be a positive integer"},
-                      Refusal{"--out a.csv --rtol 0", "--rtol: must be positive, got 0"},
+                      Refusal{"--out a.csv --rtol 0", "--rtol: must be positive and finite, got 0"},
                       Refusal{"--out a.csv --gamma 1e-400", "--gamma: is out of range"},
                       Refusal{"--out a.csv --atol 1e-320", "--atol: is out of range"},
                       Refusal{"--out a.csv --rtol 1e400", "--rtol: is out of range"},

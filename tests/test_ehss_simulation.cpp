@@ -309,7 +309,7 @@ TEST(EhssSampledData, RejectsNegativeOrNonFiniteNoiseChannelScales) {
       run_ehss_simulation(s, trace);
       ADD_FAILURE() << "accepted noise channel scale " << bad;
     } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("noise channel"), std::string::npos) << error.what();
+      EXPECT_EQ(std::string(error.what()).rfind("sampling.noise_channel_scale: entry 4 ", 0), 0u) << error.what();
     }
     EXPECT_TRUE(trace.columns().empty());
   }

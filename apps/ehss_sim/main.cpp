@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <memory>
 #include <new>
 #include <optional>
@@ -36,6 +37,7 @@
 #include "backstep/scenarios/ehss_identification.hpp"
 #include "backstep/scenarios/ehss_options.hpp"
 #include "backstep/scenarios/ehss_scenario_file.hpp"
+#include "backstep/scenarios/ehss_scenario_schema.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/scenarios/ehss_study.hpp"
 #include "backstep/scenarios/example_266.hpp"
@@ -44,7 +46,6 @@
 
 namespace {
 
-using backstep::sim::ControllerPath;
 using backstep::sim::EhssCase;
 using backstep::sim::EhssPlantKind;
 using backstep::sim::EhssScenario;
@@ -70,75 +71,10 @@ std::string missing_value(const std::string& text) { return "is missing its valu
 bool looks_like_flag(const std::string& text) { return text.rfind("--", 0) == 0; }
 
 // Numbers are read one way on every flag, as a scenario file (TOML) writes them: decimal, no
-// spaces, an optional sign; a real may have a fraction and an exponent. Neither strtod's hex,
-// "inf" and leading spaces nor strtoll's base prefixes get through, and the validators hand
-// CLI11 the number rewritten canonically, so that its own conversion cannot read it otherwise
-// ("010" is ten, never eight).
-bool is_decimal_integer(const std::string& text) {
-  std::size_t i = text.size() > 0 && (text[0] == '-' || text[0] == '+') ? 1 : 0;
-  if (i == text.size()) return false;
-  for (; i < text.size(); ++i)
-    if (!std::isdigit(static_cast<unsigned char>(text[i]))) return false;
-  return true;
-}
-
-bool is_decimal_real(const std::string& text) {
-  std::size_t i = text.size() > 0 && (text[0] == '-' || text[0] == '+') ? 1 : 0;
-  const auto digits = [&] {
-    const std::size_t start = i;
-    while (i < text.size() && std::isdigit(static_cast<unsigned char>(text[i]))) ++i;
-    return i - start;
-  };
-  std::size_t mantissa = digits();
-  if (i < text.size() && text[i] == '.') {
-    ++i;
-    mantissa += digits();
-  }
-  if (mantissa == 0) return false;
-  if (i < text.size() && (text[i] == 'e' || text[i] == 'E')) {
-    ++i;
-    if (i < text.size() && (text[i] == '-' || text[i] == '+')) ++i;
-    if (digits() == 0) return false;
-  }
-  return i == text.size();
-}
-
-// The number in `text`, or a message saying why it is not one (std::nullopt: OK).
-std::optional<std::string> parse_real(const std::string& text, double& value) {
-  if (looks_like_flag(text)) return missing_value(text);
-  if (text.empty()) return std::string("is empty, expected a number");
-  if (!is_decimal_real(text)) return "'" + text + "' is not a number";
-  char* end = nullptr;
-  errno = 0;
-  value = std::strtod(text.c_str(), &end);
-  // strtod's ERANGE: an overflow to ±inf or an underflow to 0 or a subnormal, which would
-  // otherwise silently change meaning (--gamma 1e-400 would be 0: no adaptation).
-  if (errno == ERANGE) return "is out of range, got " + text + " (beyond what a double holds)";
-  return std::nullopt;
-}
-
-// The shortest text that reads back as exactly `value`.
-std::string canonical_text(double value) {
-  char text[32];
-  return std::string(text, std::to_chars(text, text + sizeof text, value).ptr);
-}
-
-enum class Sign { positive, non_negative, any };
-
-// A finite real number: positive, >= 0, or any.
-CLI::Validator real_number(Sign sign) {
-  return CLI::Validator(
-      [sign](std::string& text) -> std::string {
-        double value = 0.0;
-        if (const auto error = parse_real(text, value)) return *error;
-        if (sign == Sign::positive && !(value > 0.0)) return "must be positive, got " + text;
-        if (sign == Sign::non_negative && !(value >= 0.0)) return "must be >= 0, got " + text;
-        text = canonical_text(value);
-        return {};
-      },
-      sign == Sign::positive ? "POSITIVE" : sign == Sign::non_negative ? "NON-NEGATIVE" : "NUMBER");
-}
-
+// spaces, an optional sign (the scenario schema's grammar). Neither strtod's hex, "inf" and
+// leading spaces nor strtoll's base prefixes get through, and the validators hand CLI11 the
+// number rewritten canonically, so that its own conversion cannot read it otherwise ("010" is
+// ten, never eight).
 // A decimal integer in [lo, hi] (unsigned: up to 2^64 - 1 when hi is given as such).
 CLI::Validator integer_in(long long lo, unsigned long long hi) {
   const bool positive = lo == 1 && hi == static_cast<unsigned long long>(LLONG_MAX);
@@ -147,7 +83,7 @@ CLI::Validator integer_in(long long lo, unsigned long long hi) {
   return CLI::Validator(
       [lo, hi, range](std::string& text) -> std::string {
         if (looks_like_flag(text)) return missing_value(text);
-        if (!is_decimal_integer(text)) return "must be " + range + ", got '" + text + "'";
+        if (!backstep::sim::is_ehss_decimal_integer(text)) return "must be " + range + ", got '" + text + "'";
         errno = 0;
         if (text[0] == '-') {
           const long long value = std::strtoll(text.c_str(), nullptr, 10);
@@ -175,42 +111,25 @@ CLI::Validator string_value() {
       "");
 }
 
-// "x_L,P_L,x_v" or "all": the library's parse_ehss_sensors judges it.
-CLI::Validator sensor_list() {
+// A scenario field's flag: the schema reads the text and judges it by the field's rule.
+CLI::Validator field_value(const std::string& key) {
   return CLI::Validator(
-      [](std::string& text) -> std::string {
+      [key](std::string& text) -> std::string {
+        using namespace backstep::sim;
+        EhssScenario scratch = EhssScenario::defaults(EhssCase::step);
+        const std::vector<EhssField> fields = ehss_scenario_fields(scratch);
+        const EhssField& field = *find_ehss_field(fields, key);
         try {
-          (void)backstep::sim::parse_ehss_sensors(text);
-        } catch (const std::invalid_argument& e) {
+          field.set_text(text);
+        } catch (const EhssFieldError& e) {
           return e.what();
         }
-        return {};
+        return field.rule_problem().value_or(std::string());
       },
       "");
 }
 
-// For new flags too: kPositive (rates, limits), kNonNegative (noise levels), integer_in(lo, hi)
-// (counts, delays), kText (names, choices; before CLI::IsMember).
-const CLI::Validator kPositive = real_number(Sign::positive);
-const CLI::Validator kNonNegative = real_number(Sign::non_negative);
-const CLI::Validator kReal = real_number(Sign::any);
 const CLI::Validator kText = string_value();
-
-// "--gains 100,100,50,50,50": exactly five positive finite numbers.
-std::vector<double> parse_gains(const std::string& text) {
-  std::vector<double> gains;
-  std::stringstream stream(text);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    double value = 0.0;
-    if (const auto error = parse_real(item, value)) throw CLI::ValidationError("--gains", *error);
-    if (!(value > 0.0)) throw CLI::ValidationError("--gains", "every gain must be positive and finite, got " + item);
-    gains.push_back(value);
-  }
-  if (gains.size() != 5 || (!text.empty() && text.back() == ','))
-    throw CLI::ValidationError("--gains", "expected exactly 5 comma-separated gains c1,...,c5, got '" + text + "'");
-  return gains;
-}
 
 // ---- Signals --------------------------------------------------------------------------------
 
@@ -309,35 +228,35 @@ std::string finish_trace(backstep::sim::CsvTraceFile& file, std::string failure)
   }
 }
 
-struct Options {
-  std::string reference_case = "step";
-  double duration_s = 0.0;  // 0: the case's default
-  std::string gains = "100,100,50,50,50";
-  double gamma = 1.0;
-  std::string plant = "real";
-  std::string controller = "closed-form";
-  double relative_tolerance = 1e-8;
-  double absolute_tolerance = 1e-10;
-  double output_step_s = 1e-3;
-  long max_steps = 500000;
+// What a run asks beyond its scenario: where it writes, its limits, the scenario file.
+struct RunCommand {
   long long max_rows = kDefaultMaxRows;
   long long max_samples = backstep::sim::kDefaultMaxSamples;
   std::string out;
-  double sample_rate_hz = 0.0;
-  std::string noise = "off";
-  double noise_scale = 1.0;
-  std::uint64_t seed = 0;
-  int delay_samples = 0;
-  double spool_limit_m = 0.0;
   std::string modes_out;
-  std::string design = "thesis";
-  std::string sensors = "x_L,P_L,x_v";
-  double position_resolution_m = 1e-6;
-  std::string integrator = "arkode";
-  std::string estimates = "identified";
   std::string scenario_path;
   bool print_scenario = false;
 };
+
+// One flag per scenario field that has one, from the schema: its help, what it takes, its
+// default (both cases' where they differ). `texts` receives the given texts by field key.
+void add_field_flags(CLI::App& app, std::map<std::string, std::string>& texts) {
+  using namespace backstep::sim;
+  EhssScenario step = EhssScenario::defaults(EhssCase::step), sine = EhssScenario::defaults(EhssCase::sine);
+  const std::vector<EhssField> step_fields = ehss_scenario_fields(step), sine_fields = ehss_scenario_fields(sine);
+  for (const EhssField& field : step_fields) {
+    if (field.flag.empty()) continue;
+    const std::string step_default = field.text(), sine_default = find_ehss_field(sine_fields, field.key)->text();
+    const bool follows_case = step_default != sine_default && field.key != "reference.case";
+    const std::string default_text = follows_case ? "step: " + step_default + ", sine: " + sine_default : step_default;
+    std::string help = field.help;
+    if (!help.empty()) help[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(help[0])));
+    app.add_option("--" + field.flag, texts[field.key], help + " [" + default_text + "]")
+        ->type_name(field.kind())
+        ->check(kText)
+        ->check(field_value(field.key));
+  }
+}
 
 struct StudyCommand {
   std::string out;
@@ -571,72 +490,20 @@ int run_command_line(int argc, char** argv) {
                "adaptive backstepping with tuning functions; write the trace as CSV.",
                "ehss_sim"};
   app.set_version_flag("--version", std::string("ehss_sim ") + BACKSTEP_VERSION);
-  Options o;
-  app.add_option("--case", o.reference_case, "Reference: step (0.1 m, 6th-order prefilter) or sine (0.1 sin t m)")
-      ->check(kText)->check(CLI::IsMember({"step", "sine"}))->capture_default_str();
-  app.add_option("--duration", o.duration_s, "Simulated time in s (default: 2 for step, 10 for sine)")
-      ->transform(kPositive);
-  app.add_option("--gains", o.gains, "Gains c1,...,c5 (1/s), comma-separated")->check(kText)->capture_default_str();
-  app.add_option("--gamma", o.gamma, "Adaptation rate γ: Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²; 0 = no adaptation")
-      ->transform(kReal)->capture_default_str();  // its range is the scenario's rule
-  app.add_option("--plant", o.plant, "real: thesis plant (sgn(x_v) orifice); matched: exactly the controller's model class")
-      ->check(kText)->check(CLI::IsMember({"real", "matched"}))->capture_default_str();
-  app.add_option("--controller", o.controller, "closed-form (generated, fast) or dual (generic dual-number core)")
-      ->check(kText)->check(CLI::IsMember({"closed-form", "dual"}))->capture_default_str();
-  app.add_option("--rtol", o.relative_tolerance, "Relative tolerance of the integrators (CVODE; ARKODE between samples)")->transform(kPositive)->capture_default_str();
-  app.add_option("--atol", o.absolute_tolerance, "Absolute tolerance of the integrators (per-unit states)")->transform(kPositive)->capture_default_str();
-  app.add_option("--output-step", o.output_step_s, "Output grid step in s")->transform(kPositive)->capture_default_str();
-  app.add_option("--max-steps", o.max_steps, "Integrator step limit between two output times")
-      ->transform(integer_in(1, LONG_MAX))->capture_default_str();
+  RunCommand o;
+  std::map<std::string, std::string> field_texts;  // by field key, as given
+  add_field_flags(app, field_texts);
   app.add_option("--max-rows", o.max_rows, "Refuse a run that would write more rows (~430 bytes each)")
       ->transform(integer_in(1, kMaxRowsLimit))->capture_default_str();
   app.add_option("--max-samples", o.max_samples, "Refuse a sampled run that would take more samples")
       ->transform(integer_in(1, backstep::sim::kMaxSamplesLimit))->capture_default_str();
   app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv); only a regular file (or a link to one) is replaced")
       ->check(kText);
-  app.add_option("--sample-rate", o.sample_rate_hz,
-                 "Run the controller sampled at this rate (Hz), zero-order hold, estimates updated "
-                 "by forward Euler at the samples; 0 = continuous (the controller inside the ODE)")
-      ->transform(kNonNegative)->capture_default_str();
-  app.add_option("--noise", o.noise, "Sensor noise of a sampled run: off, or on (σ: x_L 1 um, v_L 1 mm/s, "
-                 "P_L 0.1 % of P_s, x_v 1 um, v_v 1 mm/s; scaled by --noise-scale)")
-      ->check(kText)->check(CLI::IsMember({"off", "on"}))->capture_default_str();
-  app.add_option("--noise-scale", o.noise_scale, "Factor on the default noise's σ")
-      ->transform(kNonNegative)->capture_default_str();
-  app.add_option("--seed", o.seed, "Seed of the sensor noise (an integer 0 .. 2^63-1)")
-      ->transform(integer_in(0, backstep::sim::kMaxSeed))->capture_default_str();
-  app.add_option("--delay-samples", o.delay_samples,
-                 "Computation delay of a sampled run: u computed at t_k is applied from t_{k+D}")
-      ->transform(integer_in(0, backstep::sim::kMaxDelaySamples))->capture_default_str();
-  app.add_option("--design", o.design,
-                 "thesis: the thesis' normalized adaptation (works only as an ODE); robust: rates from the "
-                 "sampled-data mode analysis, projection, nonlinear damping, Kalman-filtered measurements; "
-                 "modular (sampled runs): a least-squares identifier at the sample rate beside a law that "
-                 "treats the estimates as inputs (the design that survives sampling, noise and ±20 % plants)")
-      ->check(kText)->check(CLI::IsMember({"thesis", "robust", "modular"}))->capture_default_str();
   app.add_option("--modes", o.modes_out,
                  "Linearize the continuous loop (the modular design: its sampled law, estimates held) every "
                  "10 ms of the run and write its modes to this CSV "
                  "(fastest mode, the largest sample period an explicit update keeps stable)")
       ->check(kText);
-  app.add_option("--spool-limit", o.spool_limit_m, "Saturate the spool command at ±M metres (absent: none)")
-      ->transform(kPositive);
-  app.add_option("--sensors", o.sensors,
-                 "States a sampled controller reads, comma-separated from x_L,v_L,P_L,x_v,v_v, or all; the "
-                 "Kalman filter estimates the rest")
-      ->check(kText)->check(sensor_list())->capture_default_str();
-  app.add_option("--position-resolution", o.position_resolution_m,
-                 "Resolution of the position sensor in m (an encoder's count; 0 = none), sampled runs")
-      ->transform(kNonNegative)->capture_default_str();
-  app.add_option("--integrator", o.integrator,
-                 "What integrates the rig between two samples (sampled runs): arkode (ARKODE's one-step "
-                 "explicit Runge-Kutta method) or cvode (CVODE's BDF, restarted at every sample)")
-      ->check(kText)->check(CLI::IsMember({"arkode", "cvode"}))->capture_default_str();
-  app.add_option("--estimates", o.estimates,
-                 "The modular design's parameters: identified (its identifier), or true (the oracle baseline: "
-                 "the law reads the rig's true parameters, nothing adapts)")
-      ->check(kText)->check(CLI::IsMember({"identified", "true"}))->capture_default_str();
-
   app.add_option("--scenario", o.scenario_path,
                  "Read the scenario from this TOML file (docs/scenario-files.md): rig, nominal model, design, "
                  "reference, simulation settings; the flags given here override it")
@@ -690,9 +557,10 @@ int run_command_line(int argc, char** argv) {
     if (*identify_app) return run_identify(identify);
     if (o.print_scenario && (!o.out.empty() || !o.modes_out.empty()))
       throw CLI::ValidationError("--print-scenario", "writes to stdout and runs nothing: drop --out and --modes");
-    const auto given = [&app](const char* flag) { return app.count(flag) > 0; };
+    const auto given = [&app](const std::string& flag) { return app.count(flag) > 0; };
+    const auto case_text = field_texts.find("reference.case");
     const std::optional<EhssCase> flag_case =
-        given("--case") ? std::optional<EhssCase>(o.reference_case == "step" ? EhssCase::step : EhssCase::sine)
+        given("--case") ? std::optional<EhssCase>(case_text->second == "step" ? EhssCase::step : EhssCase::sine)
                         : std::nullopt;
     // The file sets the defaults, then every flag given explicitly wins.
     std::optional<backstep::sim::EhssScenarioFile> file;
@@ -706,37 +574,8 @@ int run_command_line(int argc, char** argv) {
     } else {
       scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
     }
-    if (given("--duration")) scenario.simulation.duration_s = o.duration_s;
-    if (given("--output-step")) scenario.simulation.output_step_s = o.output_step_s;
-    if (given("--gains")) {
-      const std::vector<double> gains = parse_gains(o.gains);
-      std::copy(gains.begin(), gains.end(), scenario.c.begin());
-    }
-    if (given("--gamma")) scenario.gamma = o.gamma;
-    if (given("--plant")) scenario.plant = o.plant == "real" ? EhssPlantKind::real : EhssPlantKind::matched;
-    if (given("--controller"))
-      scenario.controller_path = o.controller == "dual" ? ControllerPath::dual_numbers : ControllerPath::closed_form;
-    if (given("--design"))
-      scenario.design = o.design == "robust"    ? backstep::sim::EhssDesign::robust
-                        : o.design == "modular" ? backstep::sim::EhssDesign::modular
-                                                : backstep::sim::EhssDesign::thesis;
-    if (given("--rtol")) scenario.simulation.cvode.relative_tolerance = o.relative_tolerance;
-    if (given("--atol")) scenario.simulation.cvode.absolute_tolerance = o.absolute_tolerance;
-    if (given("--max-steps")) scenario.simulation.cvode.max_steps_per_output = o.max_steps;
-    if (given("--sample-rate")) scenario.sampling.sample_rate_hz = o.sample_rate_hz;
-    if (given("--noise")) scenario.sampling.noise = o.noise == "on";
-    if (given("--noise-scale")) scenario.sampling.noise_scale = o.noise_scale;
-    if (given("--seed")) scenario.sampling.seed = o.seed;
-    if (given("--delay-samples")) scenario.sampling.delay_samples = o.delay_samples;
-    if (given("--spool-limit")) scenario.spool_command_limit_m = o.spool_limit_m;
-    if (given("--sensors")) scenario.sampling.sensors = backstep::sim::parse_ehss_sensors(o.sensors);
-    if (given("--position-resolution")) scenario.sampling.position_resolution_m = o.position_resolution_m;
-    if (given("--integrator"))
-      scenario.sampling.integrator = o.integrator == "cvode" ? backstep::sim::PieceIntegrator::cvode
-                                                             : backstep::sim::PieceIntegrator::arkode;
-    if (given("--estimates"))
-      scenario.estimates = o.estimates == "true" ? backstep::sim::EhssEstimates::truth
-                                                 : backstep::sim::EhssEstimates::identified;
+    for (const backstep::sim::EhssField& field : backstep::sim::ehss_scenario_fields(scenario))
+      if (!field.flag.empty() && given("--" + field.flag)) field.set_text(field_texts.at(field.key));
     if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::sim::kModesInterval_s;
     if (const auto rows = backstep::sim::find_row_limit_problem(scenario, o.max_rows))
       throw CLI::ValidationError("--max-rows", *rows);
@@ -744,9 +583,9 @@ int run_command_line(int argc, char** argv) {
       throw CLI::ValidationError("--max-samples", *samples);
     // The library's own refusal, named by the flag that set the field, else by the file.
     if (const auto problem = backstep::sim::find_ehss_scenario_problem(scenario)) {
-      const char* option = backstep::sim::ehss_option_for_field(problem->field);
+      const char* option = backstep::sim::ehss_flag_of_field(problem->field);
       const std::string flag = option != nullptr ? std::string("--") + option : std::string();
-      if (!flag.empty() && given(flag.c_str())) throw CLI::ValidationError(flag, problem->message);
+      if (!flag.empty() && given(flag)) throw CLI::ValidationError(flag, problem->message);
       if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
       throw CLI::ValidationError(problem->field, problem->message);
     }

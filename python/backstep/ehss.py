@@ -29,16 +29,14 @@ __all__ = [
     "DEFAULT_STUDY_SEED",
 ]
 
-#: c1..c5 (1/s), the thesis' gains and ehss_sim's default.
-DEFAULT_GAINS = (100.0, 100.0, 50.0, 50.0, 50.0)
+#: c1..c5 (1/s), the thesis' gains and ehss_sim's default (the library's).
+DEFAULT_GAINS = tuple(float(c) for c in next(
+    f["default"] for f in _core.scenario_fields() if f["keyword"] == "gains").split(","))
 #: The seed of ``ehss_sim study``'s robustness draws.
 DEFAULT_STUDY_SEED = 20261213
 
-_LONG_MAX = 2**63 - 1
 _UINT64_MAX = 2**64 - 1  # a study's seed (draws are seed + draw)
-_MAX_SEED = _core.MAX_SEED  # a scenario's noise seed (a TOML integer)
 _MAX_ROWS_LIMIT = _core.MAX_ROWS_LIMIT
-_MAX_DELAY_SAMPLES = _core.MAX_DELAY_SAMPLES
 _MAX_SAMPLES_LIMIT = _core.MAX_SAMPLES_LIMIT
 _MAX_JOBS = 256
 _MAX_DRAWS = 10_000
@@ -89,32 +87,52 @@ def _integer(name: str, value, lo: int, hi: int) -> int:
     return value
 
 
-def _choice(name: str, value, choices: Sequence[str]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise InvalidArgument(name, f"{name}: must be one of {', '.join(choices)}, got {value!r}")
-    return value
+# The scenario fields a keyword sets, by keyword (the library's schema: ehss_sim's flags with '_').
+_FIELDS = {f["keyword"]: f for f in _core.scenario_fields()}
+# Keywords whose None means "the default" (the case's duration, continuous, no limit).
+_NONE_IS_DEFAULT = ("duration", "sample_rate", "spool_limit")
 
 
-def _gains(value) -> List[float]:
-    if isinstance(value, str):  # "100,100,50,50,50", as on the command line
-        items = value.split(",")
+def _field_value(field: Dict[str, Any], value):
+    """`value` converted to what the library takes for `field`'s kind; its value is judged there."""
+    name, kind = field["keyword"], field["kind"]
+    if kind == "real":
+        return _real(name, value)
+    if kind == "reals":
+        if isinstance(value, str):  # "100,100,50,50,50", as on the command line
+            return value
         try:
-            return [float(item) for item in items] if value.strip() else []
-        except ValueError:
-            raise InvalidArgument("gains", f"gains: expected 5 comma-separated numbers, got {value!r}") from None
-    try:
-        items = list(value)
-    except TypeError:
-        raise InvalidArgument("gains", f"gains: expected 5 numbers c1,...,c5, got {value!r}") from None
-    return [_real("gains", item) for item in items]
+            items = list(value)
+        except TypeError:
+            raise InvalidArgument(name, f"{name}: expected {field['size']} numbers, got {value!r}") from None
+        return [_real(name, item) for item in items]
+    if kind == "integer":
+        return _integer(name, value, field["lo"], field["hi"])
+    if kind == "boolean":
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        if isinstance(value, str) and value in ("on", "off"):
+            return value == "on"
+        raise InvalidArgument(name, f"{name}: must be True, False, 'on' or 'off', got {value!r}")
+    if kind == "choice":
+        if not isinstance(value, str):
+            raise InvalidArgument(name, f"{name}: must be one of {', '.join(field['words'])}, got {value!r}")
+        return value
+    if isinstance(value, str):  # a selection: "x_L,P_L,x_v", "all", or the names
+        return value
+    if isinstance(value, Sequence) and all(isinstance(item, str) for item in value):
+        return list(value)
+    raise InvalidArgument(name, f"{name}: must be names or a comma-separated text, got {value!r}")
 
 
-def _noise(value) -> bool:
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, str) and value in ("on", "off"):
-        return value == "on"
-    raise InvalidArgument("noise", f"noise: must be True, False, 'on' or 'off', got {value!r}")
+def _fields_doc() -> str:
+    lines = []
+    for keyword, field in _FIELDS.items():
+        default = field["default"] if "default_sine" not in field else \
+            f"step: {field['default']}, sine: {field['default_sine']}"
+        flag = "--" + keyword.replace("_", "-")
+        lines.append(f"      {keyword}: {field['help']} [{flag}; default {default}]")
+    return "\n".join(lines)
 
 
 def _table(rows: List[Dict[str, Any]], as_frame: bool):
@@ -155,96 +173,47 @@ def _jobs(jobs) -> int:
 
 def simulate(
     case: str = "step",
-    duration: Optional[float] = None,
-    gains: Union[Sequence[float], str] = DEFAULT_GAINS,
-    gamma: float = 1.0,
-    plant: str = "real",
-    sample_rate: Optional[float] = None,
-    noise: Union[bool, str] = False,
-    seed: int = 0,
-    design: str = "thesis",
     *,
-    controller: str = "closed-form",
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
-    output_step: float = 1e-3,
-    max_steps: int = 500_000,
     max_rows: int = 10_000_000,
     max_samples: int = 100_000_000,
-    noise_scale: float = 1.0,
-    delay_samples: int = 0,
-    spool_limit: Optional[float] = None,
     modes: bool = False,
-    sensors: Union[Sequence[str], str] = "x_L,P_L,x_v",
-    position_resolution: float = 1e-6,
-    estimates: str = "identified",
-    integrator: str = "arkode",
     as_frame: bool = False,
+    **fields,
 ) -> SimulationResult:
     """Simulate the EHSS closed loop, as ``ehss_sim`` does with the same options.
 
-    Arguments (``ehss_sim`` flag in brackets; docs/python.md has the table):
-      case: "step" (0.1 m, 6th-order prefilter) or "sine" (0.1 sin t m)  [--case]
-      duration: simulated time, s; None: 2 for the step, 10 for the sine  [--duration]
-      gains: c1..c5 in 1/s, five positive numbers or "c1,c2,c3,c4,c5"  [--gains]
-      gamma: adaptation rate γ (Γ = γ diag(Θ_nom²)); 0: no adaptation  [--gamma]
-      plant: "real" (the thesis plant) or "matched" (the controller's model class)  [--plant]
-      sample_rate: Hz; None or 0: the controller inside the ODE, else sampled (ZOH)  [--sample-rate]
-      noise: sensor noise of a sampled run (True/"on")  [--noise]
-      seed: of the noise, 0 .. 2**63-1  [--seed]
-      design: "thesis", "robust" or "modular"  [--design]
-      controller: "closed-form" or "dual"  [--controller]
-      rtol, atol: CVODE tolerances (atol per unit)  [--rtol, --atol]
-      output_step: output grid step, s  [--output-step]
-      max_steps: CVODE steps between two output times  [--max-steps]
+    Every keyword of a scenario field is ``ehss_sim``'s flag with '_' for '-', with the same
+    default; a field not given keeps its default. The fields (from the library's schema):
+{fields}
       max_rows: refuse a run that would give more rows  [--max-rows]
       max_samples: refuse a sampled run that would take more samples  [--max-samples]
-      noise_scale: factor on the noise's σ  [--noise-scale]
-      delay_samples: computation delay of a sampled run, samples  [--delay-samples]
-      spool_limit: saturate the spool command at ±spool_limit m; None: none  [--spool-limit]
       modes: also linearize the continuous loop every 10 ms (result.modes)  [--modes]
-      sensors: states a sampled controller reads, from x_L, v_L, P_L, x_v, v_v (a list or
-        "x_L,P_L,x_v"), or "all"  [--sensors]
-      position_resolution: resolution of the position sensor, m; 0: none  [--position-resolution]
-      estimates: the modular design's parameters, "identified" or "true" (the oracle)  [--estimates]
-      integrator: between samples, "arkode" (one-step Runge-Kutta) or "cvode" (BDF)  [--integrator]
       as_frame: the trace (and modes) as pandas DataFrames instead of dicts of arrays
+    ``duration``, ``sample_rate`` and ``spool_limit`` also take None: the default (the case's
+    duration, the controller inside the ODE, no limit). Numbers are Python numbers, integers
+    Python or NumPy integers; ``gains`` also takes "c1,c2,c3,c4,c5", ``sensors`` a list of
+    names or "x_L,P_L,x_v" or "all", ``noise`` True / False or "on" / "off".
 
     Raises InvalidArgument (a ValueError) naming the argument where ``ehss_sim`` exits 2, and
     SimulationError with the simulated time and the reason where it exits 3.
     """
     options = _core.RunOptions()
-    options.case = _choice("case", case, ("step", "sine"))
-    options.duration = None if duration is None else _real("duration", duration)
-    options.gains = _gains(gains)
-    options.gamma = _real("gamma", gamma)
-    options.plant = _choice("plant", plant, ("real", "matched"))
-    options.controller = _choice("controller", controller, ("closed-form", "dual"))
-    options.rtol = _real("rtol", rtol)
-    options.atol = _real("atol", atol)
-    options.output_step = _real("output_step", output_step)
-    options.max_steps = _integer("max_steps", max_steps, 1, _LONG_MAX)
+    given = [("case", case)] + list(fields.items())
+    converted = []
+    for keyword, value in given:
+        field = _FIELDS.get(keyword)
+        if field is None:
+            raise InvalidArgument(keyword, f"{keyword}: is not an argument of simulate (the keywords: "
+                                           f"{', '.join(_FIELDS)}, max_rows, max_samples, modes, as_frame)")
+        if value is None and keyword in _NONE_IS_DEFAULT:
+            continue
+        converted.append((keyword, _field_value(field, value)))
+    options.fields = converted
     options.max_rows = _integer("max_rows", max_rows, 1, _MAX_ROWS_LIMIT)
     options.max_samples = _integer("max_samples", max_samples, 1, _MAX_SAMPLES_LIMIT)
-    options.sample_rate = 0.0 if sample_rate is None else _real("sample_rate", sample_rate)
-    options.noise = _noise(noise)
-    options.noise_scale = _real("noise_scale", noise_scale)
-    options.seed = _integer("seed", seed, 0, _MAX_SEED)
-    options.delay_samples = _integer("delay_samples", delay_samples, 0, _MAX_DELAY_SAMPLES)
-    options.spool_limit = None if spool_limit is None else _real("spool_limit", spool_limit)
     if not isinstance(modes, (bool, np.bool_)):
         raise InvalidArgument("modes", f"modes: must be True or False, got {modes!r}")
     options.modes = bool(modes)
-    options.design = _choice("design", design, ("thesis", "robust", "modular"))
-    if isinstance(sensors, str):
-        options.sensors = sensors
-    elif isinstance(sensors, Sequence) and all(isinstance(name, str) for name in sensors):
-        options.sensors = ",".join(sensors)
-    else:
-        raise InvalidArgument("sensors", f"sensors: must be names or a comma-separated text, got {sensors!r}")
-    options.position_resolution = _real("position_resolution", position_resolution)
-    options.estimates = _choice("estimates", estimates, ("identified", "true"))
-    options.integrator = _choice("integrator", integrator, ("arkode", "cvode"))
     if as_frame:
         _pandas()  # before the run, not after it
     out = _run_interruptibly(options)
@@ -261,6 +230,9 @@ def simulate(
     if not out["completed"]:
         raise SimulationError(out["last_output_time_s"], out["failure"], result)
     return result
+
+
+simulate.__doc__ = simulate.__doc__.replace("{fields}", _fields_doc())
 
 
 def _run_interruptibly(options):

@@ -1,6 +1,7 @@
 // backstep._core: the EHSS application (scenario runner, studies, parameter sets) for the
-// Python package. The package's Python layer converts and checks the argument types; the
-// values are checked here by the library (ehss_scenario_from_options). Every simulation runs
+// Python package. The package's Python layer converts the argument types by the kinds of the
+// scenario's fields (scenario_fields); the values are checked here by the library
+// (ehss_scenario_from_options). Every simulation runs
 // with the GIL released and touches no Python object until it has returned.
 #include <algorithm>
 #include <atomic>
@@ -11,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <variant>
 #include <vector>
 
 #include <pybind11/numpy.h>
@@ -19,6 +21,7 @@
 
 #include "backstep/ehss/parameters.hpp"
 #include "backstep/scenarios/ehss_options.hpp"
+#include "backstep/scenarios/ehss_scenario_schema.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/scenarios/ehss_study.hpp"
 #include "backstep/sim/trace.hpp"
@@ -130,6 +133,49 @@ py::dict modes_dict(const std::vector<EhssModeSample>& modes) {
   d["growing_modes"] = to_numpy(std::move(growing));
   d["sampled_max_period_s"] = to_numpy(std::move(sampled));
   return d;
+}
+
+// The fields with a keyword, for the Python layer's conversions and its docstring: keyword,
+// key, kind ("real", "reals", "integer", "boolean", "choice", "selection"), help, default (the
+// flag's text; "default_sine" when the sine's differs), size, lo and hi, words.
+py::list scenario_fields() {
+  EhssScenario step = EhssScenario::defaults(EhssCase::step), sine = EhssScenario::defaults(EhssCase::sine);
+  const std::vector<EhssField> fields = ehss_scenario_fields(step), sine_fields = ehss_scenario_fields(sine);
+  py::list list;
+  for (const EhssField& field : fields) {
+    if (field.flag.empty()) continue;
+    py::dict d;
+    d["keyword"] = field.keyword();
+    d["key"] = field.key;
+    d["help"] = field.help;
+    d["default"] = field.text();
+    const std::string sine_default = find_ehss_field(sine_fields, field.key)->text();
+    if (sine_default != field.text() && field.key != "reference.case") d["default_sine"] = sine_default;
+    struct Kind {
+      py::dict& d;
+      void operator()(const EhssRealValue& r) const {
+        d["kind"] = r.is_array ? "reals" : "real";
+        d["size"] = r.size;
+      }
+      void operator()(const EhssIntegerValue& i) const {
+        d["kind"] = "integer";
+        d["lo"] = i.lo;
+        d["hi"] = i.hi;
+      }
+      void operator()(const EhssBooleanValue&) const { d["kind"] = "boolean"; }
+      void operator()(const EhssChoiceValue& c) const {
+        d["kind"] = "choice";
+        d["words"] = c.words;
+      }
+      void operator()(const EhssSelectionValue& s) const {
+        d["kind"] = "selection";
+        d["words"] = std::vector<std::string>(s.names->begin(), s.names->end());
+      }
+    };
+    std::visit(Kind{d}, field.value);
+    list.append(d);
+  }
+  return list;
 }
 
 // One run: its trace, outcome, metrics and CVODE statistics.
@@ -254,10 +300,8 @@ PYBIND11_MODULE(_core, m) {
   m.attr("__version__") = BACKSTEP_VERSION;
   // The integer ranges the Python layer converts into (the library checks them again).
   m.attr("MAX_ROWS_LIMIT") = kMaxRowsLimit;
-  m.attr("MAX_DELAY_SAMPLES") = kMaxDelaySamples;
   m.attr("MAX_SAMPLES_LIMIT") = kMaxSamplesLimit;
   m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
-  m.attr("MAX_SEED") = kMaxSeed;
 
   // An option the library refused: args = (option name as ehss_sim spells it, message).
   static PyObject* option_error = PyErr_NewException("backstep._core.OptionError", PyExc_ValueError, nullptr);
@@ -272,32 +316,14 @@ PYBIND11_MODULE(_core, m) {
     }
   });
 
-  py::class_<EhssRunOptions>(m, "RunOptions", "One EHSS run's options (ehss_sim's flags and defaults)")
+  py::class_<EhssRunOptions>(m, "RunOptions", "One EHSS run's options: the fields given, by keyword, and limits")
       .def(py::init<>())
-      .def_readwrite("case", &EhssRunOptions::reference_case)
-      .def_readwrite("duration", &EhssRunOptions::duration_s)
-      .def_readwrite("gains", &EhssRunOptions::gains)
-      .def_readwrite("gamma", &EhssRunOptions::gamma)
-      .def_readwrite("plant", &EhssRunOptions::plant)
-      .def_readwrite("controller", &EhssRunOptions::controller)
-      .def_readwrite("rtol", &EhssRunOptions::relative_tolerance)
-      .def_readwrite("atol", &EhssRunOptions::absolute_tolerance)
-      .def_readwrite("output_step", &EhssRunOptions::output_step_s)
-      .def_readwrite("max_steps", &EhssRunOptions::max_steps)
+      .def_readwrite("fields", &EhssRunOptions::fields)
       .def_readwrite("max_rows", &EhssRunOptions::max_rows)
       .def_readwrite("max_samples", &EhssRunOptions::max_samples)
-      .def_readwrite("sample_rate", &EhssRunOptions::sample_rate_hz)
-      .def_readwrite("noise", &EhssRunOptions::noise)
-      .def_readwrite("noise_scale", &EhssRunOptions::noise_scale)
-      .def_readwrite("seed", &EhssRunOptions::seed)
-      .def_readwrite("delay_samples", &EhssRunOptions::delay_samples)
-      .def_readwrite("spool_limit", &EhssRunOptions::spool_limit_m)
-      .def_readwrite("modes", &EhssRunOptions::modes)
-      .def_readwrite("design", &EhssRunOptions::design)
-      .def_readwrite("sensors", &EhssRunOptions::sensors)
-      .def_readwrite("position_resolution", &EhssRunOptions::position_resolution_m)
-      .def_readwrite("integrator", &EhssRunOptions::integrator)
-      .def_readwrite("estimates", &EhssRunOptions::estimates);
+      .def_readwrite("modes", &EhssRunOptions::modes);
+  m.def("scenario_fields", &scenario_fields,
+        "The scenario fields a keyword sets (the schema's): keyword, key, kind, help, defaults, ranges");
 
   py::class_<StopToken>(m, "StopToken", "Stops a running simulate() at its next row")
       .def(py::init<>())

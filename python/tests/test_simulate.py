@@ -170,7 +170,6 @@ REFUSALS = [
     ("--sensors P_L,x_v --sample-rate 5000", {"sensors": ["P_L", "x_v"], "sample_rate": 5000}, "sensors"),
     ("--position-resolution -1e-6", {"position_resolution": -1e-6}, "position_resolution"),
     ("--estimates true", {"estimates": "true"}, "estimates"),  # the modular design's oracle
-    ("--spool-limit 0", {"spool_limit": 0}, "spool_limit"),
     ("--spool-limit -1e-3", {"spool_limit": -1e-3}, "spool_limit"),
     ("--spool-limit nan", {"spool_limit": NAN}, "spool_limit"),
     ("--modes m.csv --sample-rate 5000", {"modes": True, "sample_rate": 5000}, "modes"),
@@ -223,10 +222,20 @@ def test_type_errors_of_python_arguments_are_value_errors_naming_them():
         assert caught.value.argument == argument, kwargs
 
 
+def test_every_scenario_flag_is_a_keyword_and_an_unknown_keyword_is_refused():
+    for keyword in ("case", "gains", "sample_rate", "sensors", "spool_limit", "rtol", "max_steps", "integrator"):
+        assert f"      {keyword}: " in ehss.simulate.__doc__, keyword
+    with pytest.raises(backstep.InvalidArgument) as caught:
+        ehss.simulate(sample_rat=5000)
+    assert caught.value.argument == "sample_rat"
+    assert "sample_rate" in str(caught.value)
+
+
 def test_the_accepted_edge_values_run():
     # What ehss_sim accepts: γ = 0, the largest seed, sample rate 0 (continuous), both spellings.
     for kwargs in [{"gamma": 0}, {"seed": 2**63 - 1}, {"sample_rate": 0}, {"noise": "off"},
-                   {"gains": "10,10,10,10,10"}, {"gains": np.full(5, 10.0)}, {"max_steps": np.int64(500000)}]:
+                   {"gains": "10,10,10,10,10"}, {"gains": np.full(5, 10.0)}, {"max_steps": np.int64(500000)},
+                   {"spool_limit": 0}, {"spool_limit": None}]:
         result = ehss.simulate(duration=0.01, **kwargs)
         assert len(result.trace["t"]) == 11, kwargs
 

@@ -1,6 +1,8 @@
-// Scenario files: one table of keys (name, comment, the scenario member it sets) drives the
-// reader, the writer and the list of known keys, so the three cannot drift apart.
+// Scenario files: the scenario's fields (ehss_scenario_schema.hpp) drive the reader, the writer
+// and the list of known keys, so the three cannot drift apart.
 #include "backstep/scenarios/ehss_scenario_file.hpp"
+
+#include "backstep/scenarios/ehss_scenario_schema.hpp"
 
 #include <algorithm>
 #include <array>
@@ -29,169 +31,6 @@ namespace {
 // Every key with its comment is about 5 KB; a file near this limit is not a scenario.
 constexpr std::size_t kMaxScenarioFileBytes = 1 << 20;
 
-// A key naming one of a few words, stored in an enum.
-struct Choice {
-  std::vector<std::string> words;
-  std::function<int()> get;
-  std::function<void(int)> set;
-};
-
-struct Reals {
-  double* data;
-  std::size_t size;
-};
-
-// A key naming a subset of a few words (an array of strings), stored as one flag per word.
-struct Selection {
-  const std::array<const char*, 5>* words;
-  std::array<bool, 5>* chosen;
-};
-
-using Target = std::variant<double*, int*, long*, bool*, std::uint64_t*, Reals, Choice, Selection>;
-
-struct Key {
-  std::string name;     // dotted: "plant.mass_kg"
-  std::string comment;  // written after the value
-  Target target;
-};
-
-template <class Enum>
-Choice choice(Enum& member, std::vector<std::string> words) {
-  return Choice{std::move(words), [&member] { return static_cast<int>(member); },
-                [&member](int index) { member = static_cast<Enum>(index); }};
-}
-
-template <std::size_t N>
-Reals reals(std::array<double, N>& values) {
-  return Reals{values.data(), N};
-}
-
-void add_physical_parameters(std::vector<Key>& keys, const std::string& section, ehss::PhysicalParameters& p) {
-  auto add = [&](const char* name, double& member, const char* comment) {
-    keys.push_back({section + "." + name, comment, &member});
-  };
-  add("ram_area_m2", p.ram_area_m2, "S, ram area (m^2)");
-  add("total_volume_m3", p.total_volume_m3, "V_t, cylinder and hoses (m^3)");
-  add("bulk_modulus_pa", p.bulk_modulus_pa, "beta_e, oil bulk modulus (Pa)");
-  add("leakage_m3_per_s_pa", p.leakage_m3_per_s_pa, "C_tm, total leakage (m^3/s per Pa; >= 0)");
-  add("flow_gain_m2_per_s_sqrt_pa", p.flow_gain_m2_per_s_sqrt_pa,
-      "C = C_d w / sqrt(rho), valve flow gain (m^2/s per sqrt(Pa), x_v in m)");
-  add("supply_pressure_pa", p.supply_pressure_pa, "P_s, supply pressure (Pa)");
-  add("mass_kg", p.mass_kg, "m, actuator and load (kg)");
-  add("valve_frequency_rad_s", p.valve_frequency_rad_s, "omega_e, valve natural frequency (rad/s)");
-  add("valve_damping", p.valve_damping, "xi_e, valve damping ratio");
-  add("friction_position_n_per_m2", p.friction_position_n_per_m2, "xi_1 of f_f = xi_1 x_L^2 + xi_2 v_L^2 (N/m^2; >= 0)");
-  add("friction_velocity_n_s2_per_m2", p.friction_velocity_n_s2_per_m2, "xi_2 (N s^2/m^2; >= 0)");
-}
-
-// Every key of a scenario file, in the order written, pointing into `s`.
-std::vector<Key> keys_of(EhssScenario& s) {
-  std::vector<Key> keys;
-  keys.push_back({"reference.case", "step: 0.1 m through a 6th-order prefilter (52.3 rad/s); sine: 0.1 sin(t) m",
-                  choice(s.reference_case, {"step", "sine"})});
-
-  keys.push_back({"plant.kind", "real: the thesis plant (sgn(x_v) orifice); matched: the controller's model class",
-                  choice(s.plant, {"real", "matched"})});
-  add_physical_parameters(keys, "plant", s.plant_parameters);
-  keys.push_back({"plant.spool_stroke_limit_m", "spool stroke limit of the real plant (m; 0 = none)",
-                  &s.spool_stroke_limit_m});
-  keys.push_back({"plant.viscous_friction_n_s_per_m", "extra viscous friction B v_L of the real plant (N s/m)",
-                  &s.viscous_friction_n_s_per_m});
-  keys.push_back({"plant.coulomb_friction_n", "extra Coulomb friction of the real plant (N)", &s.coulomb_friction_n});
-
-  add_physical_parameters(keys, "controller_nominal", s.controller_nominal);
-
-  keys.push_back({"controller.kind", "tuning-functions: the adaptive backstepping law; pid: the PID baseline",
-                  choice(s.controller_kind, {"tuning-functions", "pid"})});
-  keys.push_back({"controller.implementation", "closed-form (generated) or dual (dual-number core): the same law",
-                  choice(s.controller_path, {"closed-form", "dual"})});
-  keys.push_back({"controller.design",
-                  "thesis: Gamma = gamma diag(Theta_nom^2); robust: the [controller.robust] rates, "
-                  "projection, damping, Kalman filter when sampled; modular: the [controller.modular] "
-                  "identifier beside a non-adapting law (sampled runs only)",
-                  choice(s.design, {"thesis", "robust", "modular"})});
-  keys.push_back({"controller.c", "gains c1..c5 (1/s)", reals(s.c)});
-  keys.push_back({"controller.gamma", "adaptation rate scale; 0 = no adaptation", &s.gamma});
-  keys.push_back({"controller.estimates",
-                  "identified: the modular design's identifier; true: the oracle, the law reads the rig's true "
-                  "parameters and nothing adapts", choice(s.estimates, {"identified", "true"})});
-  keys.push_back({"controller.spool_command_limit_m", "saturation of the spool command (m; 0 = none)",
-                  &s.spool_command_limit_m});
-
-  EhssRobustTuning& r = s.robust;
-  keys.push_back({"controller.robust.theta_rate", "Gamma_jj = gamma rate_j Theta_nom,j^2 (theta1..theta6, b2, b3)",
-                  reals(r.theta_rate)});
-  keys.push_back({"controller.robust.rho_rate", "gamma_k = gamma rate_k rho_k,nom^2 (rho2, rho3, rho5)",
-                  reals(r.rho_rate)});
-  keys.push_back({"controller.robust.kappa_w", "damping kappa_w,i z_i w_i' Gamma w_i: the parameter error (docs/projection-and-damping.md)", reals(r.kappa_w)});
-  keys.push_back({"controller.robust.kappa_theta", "damping kappa_theta,i A_i Gamma A_i': errors in the applied estimate rates",
-                  reals(r.kappa_theta)});
-  keys.push_back({"controller.robust.kappa_x", "damping kappa_x,i sum_k (d alpha_{i-1}/d x_k)^2: unmodelled terms", reals(r.kappa_x)});
-  keys.push_back({"controller.robust.box", "every estimate stays within [1/box, box] x its nominal value (>= 1)",
-                  &r.box});
-  keys.push_back({"controller.robust.process_noise",
-                  "Kalman filter model-error intensity per state (per-unit^2 per s)", reals(r.process_noise)});
-
-  EhssModularTuning& mod = s.modular;
-  keys.push_back({"controller.modular.kappa_x", "damping kappa_x,i sum_k (d alpha_{i-1}/d x_k)^2 of the law",
-                  reals(mod.kappa_x)});
-  keys.push_back({"controller.modular.filter_rate_rad_s", "lambda of the identifier's filters lambda/(s + lambda) (rad/s)",
-                  &mod.filter_rate_rad_s});
-  keys.push_back({"controller.modular.prior_sd", "prior standard deviation, fraction of each nominal parameter (x gamma)",
-                  &mod.prior_sd});
-  keys.push_back({"controller.modular.drift_per_s", "random-walk intensity, (fraction of nominal)^2 per s (x gamma^2)",
-                  &mod.drift_per_s});
-  keys.push_back({"controller.modular.equation_sd_factor", "equation error = factor x lambda x the sensor's sigma",
-                  &mod.equation_sd_factor});
-  keys.push_back({"controller.modular.box", "every estimate stays within [1/box, box] x its nominal value (>= 1)",
-                  &mod.box});
-  keys.push_back({"controller.modular.saturation_margin",
-                  "a sample with the spool within this fraction of its stroke limit, or the command at its "
-                  "limit, is not used for identification", &mod.saturation_margin});
-  keys.push_back({"controller.modular.state_filter",
-                  "the law reads the [controller.robust] Kalman filter's state (the identifier: the measurements)",
-                  &mod.state_filter});
-
-  keys.push_back({"controller.pid.kp_m_per_m", "PID proportional gain (m of spool per m)", &s.pid.kp_m_per_m});
-  keys.push_back({"controller.pid.ki_m_per_m_s", "PID integral gain (m of spool per m s)", &s.pid.ki_m_per_m_s});
-  keys.push_back({"controller.pid.kd_m_s_per_m", "PID derivative gain (m s of spool per m)", &s.pid.kd_m_s_per_m});
-  keys.push_back({"controller.pid.spool_limit_m", "PID command limit (m)", &s.pid.spool_limit_m});
-
-  keys.push_back({"sampling.sample_rate_hz", "controller sampled at this rate (Hz); 0 = continuous (an ODE)",
-                  &s.sampling.sample_rate_hz});
-  keys.push_back({"sampling.delay_samples", "u computed at t_k applied from t_{k+D}", &s.sampling.delay_samples});
-  keys.push_back({"sampling.noise", "sensor noise (needs a sample rate): x_L 1 um, v_L 1 mm/s, P_L 0.1 % of P_s, "
-                  "x_v 1 um, v_v 1 mm/s (sigma)", &s.sampling.noise});
-  keys.push_back({"sampling.noise_scale", "factor on the noise's sigma", &s.sampling.noise_scale});
-  keys.push_back({"sampling.noise_channel_scale",
-                  "factor on each sensor's sigma (x_L, v_L, P_L, x_v, v_v); 0 = that sensor exact",
-                  reals(s.sampling.noise_channel_scale)});
-  keys.push_back({"sampling.seed", "seed of the noise (0 .. 2^63-1)", &s.sampling.seed});
-  keys.push_back({"sampling.sensors",
-                  "the states a sampled controller reads (of x_L, v_L, P_L, x_v, v_v); the Kalman filter "
-                  "estimates the rest", Selection{&ehss_sensor_names(), &s.sampling.sensors}});
-  keys.push_back({"sampling.position_resolution_m", "resolution of the position sensor (m; 0 = none)",
-                  &s.sampling.position_resolution_m});
-  keys.push_back({"sampling.integrator",
-                  "arkode (one-step explicit Runge-Kutta) or cvode (BDF) between samples; tolerances: simulation.cvode",
-                  choice(s.sampling.integrator, {"arkode", "cvode"})});
-
-  SimulationOptions& o = s.simulation;
-  keys.push_back({"simulation.duration_s", "simulated time (s)", &o.duration_s});
-  keys.push_back({"simulation.output_step_s", "output grid step (s)", &o.output_step_s});
-  keys.push_back({"simulation.cvode.relative_tolerance", "", &o.cvode.relative_tolerance});
-  keys.push_back({"simulation.cvode.absolute_tolerance", "per-unit states", &o.cvode.absolute_tolerance});
-  keys.push_back({"simulation.cvode.max_steps_per_output", "CVODE step limit between two output times",
-                  &o.cvode.max_steps_per_output});
-  keys.push_back({"simulation.cvode.max_step_size", "s; 0 = no limit", &o.cvode.max_step_size});
-  keys.push_back({"simulation.cvode.initial_step_size", "s; 0 = CVODE's estimate", &o.cvode.initial_step_size});
-  keys.push_back({"simulation.cvode.max_order", "BDF order, 1..5", &o.cvode.max_order});
-  keys.push_back({"simulation.cvode.use_exact_jacobian",
-                  "false: difference-quotient Jacobian",
-                  &o.cvode.use_exact_jacobian});
-  return keys;
-}
-
 // The comment above each table.
 const char* section_comment(const std::string& section) {
   if (section == "reference") return "The reference the load position x_L tracks.";
@@ -212,40 +51,6 @@ const char* section_comment(const std::string& section) {
 }
 
 std::string section_of(const std::string& key) { return key.substr(0, key.rfind('.')); }
-
-// Shortest form that reads back to the same double; TOML needs a '.' or an exponent in a float.
-std::string format_real(double value) {
-  if (std::isnan(value)) return "nan";
-  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
-  std::string text(buffer, result.ptr);
-  if (text.find_first_of(".e") == std::string::npos) text += ".0";
-  return text;
-}
-
-std::string format_value(const Target& target) {
-  struct Formatter {
-    std::string operator()(const double* v) const { return format_real(*v); }
-    std::string operator()(const int* v) const { return std::to_string(*v); }
-    std::string operator()(const long* v) const { return std::to_string(*v); }
-    std::string operator()(const bool* v) const { return *v ? "true" : "false"; }
-    std::string operator()(const std::uint64_t* v) const { return std::to_string(*v); }
-    std::string operator()(const Reals& r) const {
-      std::string text = "[";
-      for (std::size_t i = 0; i < r.size; ++i) text += (i ? ", " : "") + format_real(r.data[i]);
-      return text + "]";
-    }
-    std::string operator()(const Choice& c) const { return "\"" + c.words.at(static_cast<std::size_t>(c.get())) + "\""; }
-    std::string operator()(const Selection& c) const {
-      std::string text = "[";
-      for (std::size_t i = 0; i < c.words->size(); ++i)
-        if ((*c.chosen)[i]) text += (text.size() > 1 ? ", \"" : "\"") + std::string((*c.words)[i]) + "\"";
-      return text + "]";
-    }
-  };
-  return std::visit(Formatter{}, target);
-}
 
 // Levenshtein distance, for the suggestion after an unknown key.
 std::size_t edit_distance(const std::string& a, const std::string& b) {
@@ -319,10 +124,10 @@ std::string position_of(const toml::source_region& region) {
 
 class Reader {
  public:
-  Reader(const std::string& source, EhssScenario& scenario) : source_(source), keys_(keys_of(scenario)) {
-    for (const Key& key : keys_) {
+  Reader(const std::string& source, EhssScenario& scenario) : source_(source), fields_(ehss_scenario_fields(scenario)) {
+    for (const EhssField& field : fields_) {
       // Every section and its parents are tables a file may hold.
-      for (std::string section = section_of(key.name); !section.empty();
+      for (std::string section = section_of(field.key); !section.empty();
            section = section.find('.') == std::string::npos ? "" : section_of(section))
         sections_.push_back(section);
     }
@@ -342,8 +147,8 @@ class Reader {
         apply(*node.as_table(), key, positions);
         continue;
       }
-      const auto known = std::find_if(keys_.begin(), keys_.end(), [&](const Key& k) { return k.name == key; });
-      if (known == keys_.end()) fail(name.source(), key, "unknown key" + suggestion(key, false));
+      const EhssField* known = find_ehss_field(fields_, key);
+      if (known == nullptr) fail(name.source(), key, "unknown key" + suggestion(key, false));
       positions[key] = position_of(node.source());
       set(*known, node);
     }
@@ -354,7 +159,7 @@ class Reader {
     const std::vector<std::string>* candidates = &sections_;
     std::vector<std::string> names;
     if (!table) {
-      for (const Key& k : keys_) names.push_back(k.name);
+      for (const EhssField& field : fields_) names.push_back(field.key);
       candidates = &names;
     }
     std::string best;
@@ -413,35 +218,31 @@ class Reader {
     }
   }
 
-  void set(const Key& key, const toml::node& node) const {
-    const std::string& name = key.name;
+  void set(const EhssField& field, const toml::node& node) const {
+    const std::string& name = field.key;
     struct Setter {
       const Reader& reader;
       const toml::node& node;
       const std::string& name;
-      void operator()(double* v) const { *v = reader.real(node, name); }
-      void operator()(int* v) const {
-        *v = static_cast<int>(reader.integer(node, name, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
-      }
-      void operator()(long* v) const {
-        *v = static_cast<long>(reader.integer(node, name, std::numeric_limits<long>::min(), std::numeric_limits<long>::max()));
-      }
-      void operator()(bool* v) const {
-        const auto* b = node.as_boolean();
-        if (b == nullptr) reader.fail(node.source(), name, "expected true or false, got " + type_name(node));
-        *v = b->get();
-      }
-      void operator()(std::uint64_t* v) const {
-        *v = static_cast<std::uint64_t>(reader.integer(node, name, 0, std::numeric_limits<std::int64_t>::max()));
-      }
-      void operator()(const Reals& r) const {
+      void operator()(const EhssRealValue& r) const {
+        if (!r.is_array) {
+          *r.data = reader.real(node, name);
+          return;
+        }
         const auto* array = node.as_array();
         if (array == nullptr || array->size() != r.size)
           reader.fail(node.source(), name, "expected an array of " + std::to_string(r.size) + " numbers, got " +
                                                (array ? "an array of " + std::to_string(array->size()) : type_name(node)));
-        for (std::size_t i = 0; i < r.size; ++i) r.data[i] = reader.real(*array->get(i), name + "[" + std::to_string(i) + "]");
+        for (std::size_t i = 0; i < r.size; ++i)
+          r.data[i] = reader.real(*array->get(i), name + "[" + std::to_string(i + 1) + "]");
       }
-      void operator()(const Choice& c) const {
+      void operator()(const EhssIntegerValue& i) const { i.set(reader.integer(node, name, i.lo, i.hi)); }
+      void operator()(const EhssBooleanValue& b) const {
+        const auto* value = node.as_boolean();
+        if (value == nullptr) reader.fail(node.source(), name, "expected true or false, got " + type_name(node));
+        *b.value = value->get();
+      }
+      void operator()(const EhssChoiceValue& c) const {
         const auto* text = node.as_string();
         std::string words;
         for (const std::string& w : c.words) words += (words.empty() ? "\"" : " or \"") + w + "\"";
@@ -450,33 +251,33 @@ class Reader {
         if (found == c.words.end()) reader.fail(node.source(), name, "expected " + words + ", got \"" + text->get() + "\"");
         c.set(static_cast<int>(found - c.words.begin()));
       }
-      void operator()(const Selection& c) const {
+      void operator()(const EhssSelectionValue& c) const {
         std::string words;
-        for (const char* w : *c.words) words += (words.empty() ? "\"" : ", \"") + std::string(w) + "\"";
+        for (const char* w : *c.names) words += (words.empty() ? "\"" : ", \"") + std::string(w) + "\"";
         const auto* array = node.as_array();
         if (array == nullptr)
           reader.fail(node.source(), name, "expected an array of names from " + words + ", got " + type_name(node));
         std::array<bool, 5> chosen{};
         for (std::size_t i = 0; i < array->size(); ++i) {
           const auto* text = array->get(i)->as_string();
-          const auto found = text ? std::find_if(c.words->begin(), c.words->end(),
+          const auto found = text ? std::find_if(c.names->begin(), c.names->end(),
                                                  [&](const char* w) { return text->get() == w; })
-                                  : c.words->end();
-          if (found == c.words->end())
+                                  : c.names->end();
+          if (found == c.names->end())
             reader.fail(array->get(i)->source(), name, "expected names from " + words + ", got " +
                                                            (text ? "\"" + text->get() + "\"" : type_name(*array->get(i))));
-          const std::size_t index = static_cast<std::size_t>(found - c.words->begin());
+          const std::size_t index = static_cast<std::size_t>(found - c.names->begin());
           if (chosen[index]) reader.fail(array->get(i)->source(), name, "\"" + text->get() + "\" is named twice");
           chosen[index] = true;
         }
         *c.chosen = chosen;
       }
     };
-    std::visit(Setter{*this, node, name}, key.target);
+    std::visit(Setter{*this, node, name}, field.value);
   }
 
   std::string source_;
-  std::vector<Key> keys_;
+  std::vector<EhssField> fields_;
   std::vector<std::string> sections_;
 };
 
@@ -537,14 +338,14 @@ void write_ehss_scenario(std::ostream& out, const EhssScenario& scenario) {
          "# its default, an unknown key is an error. Run it with: ehss_sim --scenario FILE; flags given\n"
          "# on the command line override the file.\n";
   std::string section;
-  for (const Key& key : keys_of(copy)) {
-    const std::string key_section = section_of(key.name);
+  for (const EhssField& field : ehss_scenario_fields(copy)) {
+    const std::string key_section = section_of(field.key);
     if (key_section != section) {
       section = key_section;
       out << "\n# " << section_comment(section) << "\n[" << section << "]\n";
     }
-    out << key.name.substr(section.size() + 1) << " = " << format_value(key.target);
-    if (!key.comment.empty()) out << "  # " << key.comment;
+    out << field.key.substr(section.size() + 1) << " = " << field.toml();
+    if (!field.help.empty()) out << "  # " << field.help;
     out << "\n";
   }
 }

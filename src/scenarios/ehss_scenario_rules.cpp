@@ -12,6 +12,7 @@
 
 #include "backstep/ehss/model.hpp"
 #include "backstep/scenarios/ehss_closed_loop.hpp"
+#include "backstep/scenarios/ehss_scenario_schema.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/cvode_integrator.hpp"
 #include "ehss_scenario_queries.hpp"
@@ -87,14 +88,20 @@ std::optional<std::string> sensors_problem(const EhssScenario& s) {
   return std::nullopt;
 }
 
-// One rule per field; the field is named as in a scenario file (ehss_scenario_file.hpp).
+// Each field's own rule (its sign, range, an integer's bounds), from the schema.
+std::optional<EhssScenarioProblem> field_rule_problem(const EhssScenario& s) {
+  EhssScenario copy = s;
+  for (const EhssField& field : ehss_scenario_fields(copy))
+    if (auto why = field.rule_problem()) return EhssScenarioProblem{field.key, std::move(*why)};
+  return std::nullopt;
+}
+
+// The rules that join fields; the field is named as in a scenario file (ehss_scenario_file.hpp).
 std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
   auto problem = [](std::string field, std::string message) {
     return std::optional<EhssScenarioProblem>(EhssScenarioProblem{std::move(field), std::move(message)});
   };
-  for (std::size_t i = 0; i < s.c.size(); ++i)
-    if (!(s.c[i] > 0.0) || !std::isfinite(s.c[i]))
-      return problem("controller.c", "gain c" + std::to_string(i + 1) + " must be positive and finite");
+  if (auto field = field_rule_problem(s)) return field;
   if (!(s.gamma == 0.0 || (s.gamma >= kMinGamma && s.gamma <= kMaxGamma)))
     return problem("controller.gamma", "must be 0 or from " + format_number(kMinGamma) + " to " +
                                            format_number(kMaxGamma) + ", got " + format_number(s.gamma));
@@ -104,122 +111,32 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
                      std::string("EHSS parameter ") + invalid->name + " " + invalid->requirement + ", got " +
                          format_number(invalid->value));
   if (const auto range = gamma_range_problem(s)) return problem("controller.gamma", *range);
-  if (s.controller_kind == EhssControllerKind::pid) {
-    const PidGains& g = s.pid;
-    const std::pair<double, const char*> gains[] = {
-        {g.kp_m_per_m, "kp_m_per_m"}, {g.ki_m_per_m_s, "ki_m_per_m_s"}, {g.kd_m_s_per_m, "kd_m_s_per_m"}};
-    for (const auto& [value, name] : gains)
-      if (!(value >= 0.0) || !std::isfinite(value))
-        return problem(std::string("controller.pid.") + name, "PID gains must be >= 0 and finite");
-    if (!(g.spool_limit_m > 0.0) || !std::isfinite(g.spool_limit_m))
-      return problem("controller.pid.spool_limit_m", "PID spool limit must be positive and finite");
-  }
-  if (s.design == EhssDesign::robust && s.controller_kind == EhssControllerKind::tuning_functions) {
-    const EhssRobustTuning& r = s.robust;
-    auto all_of = [](const auto& values, auto in_range) {
-      return std::all_of(values.begin(), values.end(), [&](double v) { return std::isfinite(v) && in_range(v); });
-    };
-    auto positive = [](double v) { return v > 0.0; };
-    auto non_negative = [](double v) { return v >= 0.0; };
-    if (!all_of(r.theta_rate, positive))
-      return problem("controller.robust.theta_rate", "robust adaptation rates must be positive and finite");
-    if (!all_of(r.rho_rate, positive))
-      return problem("controller.robust.rho_rate", "robust adaptation rates must be positive and finite");
-    const std::pair<const std::array<double, 5>*, const char*> damping[] = {
-        {&r.kappa_w, "kappa_w"}, {&r.kappa_theta, "kappa_theta"}, {&r.kappa_x, "kappa_x"}};
-    for (const auto& [values, name] : damping)
-      if (!all_of(*values, non_negative))
-        return problem(std::string("controller.robust.") + name, "nonlinear damping must be >= 0 and finite");
-    if (!(r.box >= 1.0) || !std::isfinite(r.box))
-      return problem("controller.robust.box", "the projection box factor must be >= 1 and finite");
-    if (!all_of(r.process_noise, non_negative))
-      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
-  }
-  if (s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions) {
-    const EhssModularTuning& m = s.modular;
-    if (!std::all_of(m.kappa_x.begin(), m.kappa_x.end(), [](double v) { return v >= 0.0 && std::isfinite(v); }))
-      return problem("controller.modular.kappa_x", "nonlinear damping must be >= 0 and finite");
-    if (!(m.filter_rate_rad_s > 0.0) || !std::isfinite(m.filter_rate_rad_s))
-      return problem("controller.modular.filter_rate_rad_s", "the identifier's filter rate must be positive and finite");
-    if (!(m.prior_sd >= 0.0) || !std::isfinite(m.prior_sd))
-      return problem("controller.modular.prior_sd", "the prior's standard deviation must be >= 0 and finite");
-    if (!(m.drift_per_s >= 0.0) || !std::isfinite(m.drift_per_s))
-      return problem("controller.modular.drift_per_s", "the parameters' drift intensity must be >= 0 and finite");
-    if (!(m.equation_sd_factor > 0.0) || !std::isfinite(m.equation_sd_factor))
-      return problem("controller.modular.equation_sd_factor", "the equation error factor must be positive and finite");
-    if (!(m.box >= 1.0) || !std::isfinite(m.box))
-      return problem("controller.modular.box", "the estimates' box factor must be >= 1 and finite");
-    if (m.state_filter && !std::all_of(s.robust.process_noise.begin(), s.robust.process_noise.end(),
-                                       [](double v) { return v >= 0.0 && std::isfinite(v); }))
-      return problem("controller.robust.process_noise", "Kalman process noise must be >= 0 and finite");
-    if (!(m.saturation_margin >= 0.0) || !(m.saturation_margin < 1.0))
-      return problem("controller.modular.saturation_margin", "the saturation margin must be from 0 to below 1");
-    if (!s.sampling.sampled())
-      return problem("controller.design",
-                     "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
-  }
-  if (!(s.spool_command_limit_m >= 0.0) || !std::isfinite(s.spool_command_limit_m))
-    return problem("controller.spool_command_limit_m", "spool command limit must be >= 0 and finite (0 = none)");
-  const std::pair<double, const char*> plant_effects[] = {
-      {s.spool_stroke_limit_m, "spool_stroke_limit_m"},
-      {s.viscous_friction_n_s_per_m, "viscous_friction_n_s_per_m"},
-      {s.coulomb_friction_n, "coulomb_friction_n"}};
-  for (const auto& [value, name] : plant_effects)
-    if (!(value >= 0.0) || !std::isfinite(value))
-      return problem(std::string("plant.") + name, std::string(name) + " must be >= 0 and finite (0 = none)");
   const EhssSampling& sampling = s.sampling;
-  if (!(sampling.sample_rate_hz >= 0.0) || !std::isfinite(sampling.sample_rate_hz))
-    return problem("sampling.sample_rate_hz", "sample rate must be >= 0 and finite (0 = continuous)");
-  if (sampling.delay_samples < 0 || sampling.delay_samples > kMaxDelaySamples)
-    return problem("sampling.delay_samples", "must be an integer from 0 to " + std::to_string(kMaxDelaySamples) +
-                                                 " (samples), got " + std::to_string(sampling.delay_samples));
-  if (sampling.seed > kMaxSeed)
-    return problem("sampling.seed", "must be an integer from 0 to " + std::to_string(kMaxSeed) + " (2^63 - 1), got " +
-                                        std::to_string(sampling.seed));
+  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
+  if (modular && !sampling.sampled())
+    return problem("controller.design",
+                   "the modular design runs sampled (its identifier updates once per sample): set a sample rate");
   if (!sampling.sampled() && sampling.delay_samples > 0)
     return problem("sampling.delay_samples", "a delay needs a sample rate");
   if (!sampling.sampled() && sampling.noise)
     return problem("sampling.noise",
                    "measurement noise needs a sample rate (the continuous controller reads the exact state)");
-  const bool modular = s.design == EhssDesign::modular && s.controller_kind == EhssControllerKind::tuning_functions;
   if (!(s.modes_interval_s >= 0.0) || !std::isfinite(s.modes_interval_s))
     return problem("modes_interval_s", "modes interval must be >= 0 and finite");
   if (s.modes_interval_s > 0.0 && ((sampling.sampled() && !modular) || s.controller_kind == EhssControllerKind::pid))
     return problem("modes_interval_s",
                    "the mode analysis linearizes the continuous adaptive loop: it needs no sample rate and the "
                    "tuning-function controller (or the modular design, whose sampled law it linearizes)");
-  if (!(sampling.noise_scale >= 0.0) || !std::isfinite(sampling.noise_scale))
-    return problem("sampling.noise_scale", "noise scale must be >= 0 and finite");
-  for (double channel : sampling.noise_channel_scale)
-    if (!(channel >= 0.0) || !std::isfinite(channel))
-      return problem("sampling.noise_channel_scale", "noise channel scales must be >= 0 and finite");
   if (const auto sensors = sensors_problem(s)) return problem("sampling.sensors", *sensors);
-  if (!(sampling.position_resolution_m >= 0.0) || !std::isfinite(sampling.position_resolution_m))
-    return problem("sampling.position_resolution_m", "the position sensor's resolution must be >= 0 and finite (0 = none)");
   if (s.estimates == EhssEstimates::truth && !modular)
     return problem("controller.estimates",
                    "the oracle (estimates = true) is a baseline of the modular design: set design = modular");
-  try {
-    s.simulation.validate();
-  } catch (const std::invalid_argument& e) {
-    // SimulationOptions names the duration only when the duration alone is wrong.
-    const std::string message = e.what();
-    return problem(message.rfind("duration must be", 0) == 0 ? "simulation.duration_s" : "simulation.output_step_s",
-                   message);
-  }
+  if (s.simulation.output_step_s > s.simulation.duration_s)
+    return problem("simulation.output_step_s", "output step must not exceed the duration");
+  if (!(s.simulation.interval_count() <= SimulationOptions::kMaxIntervals))
+    return problem("simulation.output_step_s", "duration / output step must not exceed 1e15 output intervals");
   if (sampling.sampled() && 1.0 / sampling.sample_rate_hz > s.simulation.duration_s)
     return problem("sampling.sample_rate_hz", "the sample period must not exceed the duration");
-  try {
-    detail::validate(s.simulation.cvode, 0.0);
-  } catch (const std::invalid_argument& e) {
-    // "CvodeOptions::<member> must be ...": the member is the file's key.
-    const std::string message = e.what();
-    const std::size_t begin = message.find("::"), end = message.find(' ');
-    const std::string member = begin != std::string::npos && end > begin + 2
-                                   ? message.substr(begin + 2, end - begin - 2)
-                                   : std::string("cvode");
-    return problem("simulation.cvode." + member, message);
-  }
   return std::nullopt;
 }
 

@@ -11,7 +11,8 @@
 namespace backstep::sim {
 
 EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
-  if (const auto problem = find_ehss_scenario_problem(s)) throw std::invalid_argument(problem->message);
+  if (const auto problem = find_ehss_scenario_problem(s))
+    throw std::invalid_argument(problem->field + ": " + problem->message);
   const ehss::ControllerModel model(s.controller_nominal, ehss::Scaling{});
   const AnyReference reference = model_reference(s.reference_case, model.scaling().length_m);
   if (s.controller_kind == EhssControllerKind::pid) return runner::run_pid(s, model, reference, sink);

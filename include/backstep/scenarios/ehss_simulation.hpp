@@ -253,8 +253,8 @@ std::vector<std::string> ehss_modular_columns();
 /// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
 /// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.
 struct EhssScenarioProblem {
-  std::string field;    ///< dotted, as a scenario file's key
-  std::string message;  ///< what run_ehss_simulation would throw
+  std::string field;    ///< dotted, as a scenario file's key (the schema's id of the field)
+  std::string message;  ///< why, without the field's name; run_ehss_simulation throws "field: message"
 };
 
 /// The first reason run_ehss_simulation would refuse the scenario, or std::nullopt.
@@ -291,7 +291,7 @@ std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenari
 std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows);
 
 /// Runs the scenario, writing the header and one row per output time to `sink`. Throws
-/// std::invalid_argument for a bad scenario (before writing anything); a failing simulation
+/// std::invalid_argument "field: why" for a bad scenario (before writing anything); a failing simulation
 /// returns with outcome.completed = false, the rows until then written.
 EhssRunResult run_ehss_simulation(const EhssScenario& scenario, TraceSink& sink);
 
