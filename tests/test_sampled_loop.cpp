@@ -194,6 +194,19 @@ TEST(SampledDataLoop, DivergenceEndsTheRunWithTheStateLimitAsReason) {
   EXPECT_NE(outcome.failure.find("diverged"), std::string::npos) << outcome.failure;
   EXPECT_NE(outcome.failure.find("t = "), std::string::npos) << outcome.failure;
   EXPECT_LT(rows, 100u);
+  EXPECT_EQ(outcome.failure.rfind("diverged: x", 0), 0u) << outcome.failure;  // unnamed: x1..xn
+
+  // The states named by the caller: the message uses the names, the generic loop knows none.
+  sampling.state_names = {"the position", "the velocity"};
+  auto named = make_sampled_loop(LinearFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(), sampling,
+                                 Vector2(100.0, 100.0));
+  const auto named_outcome = named.run(Vector2(1.0, 0.0), tight_options(100.0, 1.0), [](const auto&, const auto&) {});
+  EXPECT_TRUE(named_outcome.failure.rfind("diverged: the position reached", 0) == 0 ||
+              named_outcome.failure.rfind("diverged: the velocity reached", 0) == 0)
+      << named_outcome.failure;
+  sampling.state_names = {"one name for two states"};
+  EXPECT_THROW(make_sampled_loop(LinearFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(), sampling),
+               std::invalid_argument);
 }
 
 // Q = ∫ rate dt by the trapezoidal rule per sample interval: for a rate that does not depend on

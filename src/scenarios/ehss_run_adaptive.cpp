@@ -80,7 +80,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
     }
   };
   const ControllerModel::State x0 = model.to_model(ehss::PhysicalState::Zero());
-  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); })); });
+  run_into(result, metrics, [&] { return loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); }); });
   result.estimates = estimate_summaries(loop.controller(), s, model);
   return result;
 }

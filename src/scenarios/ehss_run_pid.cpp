@@ -140,7 +140,7 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
     writer.finish(snapshot.t, u_m);
   };
   const ControllerModel::State x0 = ControllerModel::State::Zero();
-  run_into(result, metrics, [&] { return name_load_pressure(loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); })); });
+  run_into(result, metrics, [&] { return loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); }); });
   return result;
 }
 

@@ -39,13 +39,6 @@ void check_divergence(double t, double error_m, double load_pressure_pa, double 
   throw std::runtime_error(message.str());
 }
 
-SimulationOutcome name_load_pressure(SimulationOutcome outcome) {
-  const std::string generic = "|x3|";
-  if (const auto at = outcome.failure.find(generic); at != std::string::npos)
-    outcome.failure.replace(at, generic.size(), "the load pressure's |x3| (per unit, 95 % of P_s at the limit)");
-  return outcome;
-}
-
 sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const ControllerModel& model) {
   sim::MeasurementModel<5>::Options options;
   if (s.sampling.noise)
@@ -63,6 +56,9 @@ sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const Contro
   options.delay_samples = s.sampling.delay_samples;
   options.integrator = s.sampling.integrator;
   options.command_limit = loop_command_limit_m(s) / model.scaling().spool_m;
+  options.state_names = {"the load position x_L (model units)", "the load velocity v_L (model units)",
+                         "the load pressure P_L (model units; the limit is 95 % of P_s)",
+                         "the spool position x_v (model units)", "the spool velocity v_v (model units)"};
   return options;
 }
 

@@ -57,8 +57,6 @@ double loop_command_limit_m(const EhssScenario& s);
 double applied_command_limit_m(const EhssScenario& s);
 /// Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
 void check_divergence(double t, double error_m, double load_pressure_pa, double supply_pressure_pa);
-/// The sampled loop names the per-unit state it stopped on; x3 is the load pressure.
-SimulationOutcome name_load_pressure(SimulationOutcome outcome);
 /// The sensors of a sampled run, in the controller's per-unit coordinates.
 sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const ControllerModel& model);
 sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const ControllerModel& model);

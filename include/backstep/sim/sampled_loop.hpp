@@ -51,6 +51,8 @@ struct SampledDataOptions {
   /// 1–100 kHz, implicit and lower orders slower (docs/sampled-data.md).
   ArkodeMethod arkode_method = ArkodeMethod::explicit_runge_kutta;
   int arkode_order = 5;  ///< 2..5, or 0 for ARKODE's default (4)
+  /// The states' names in messages ("the load pressure P_L"), one per state; empty: x1..xn.
+  std::vector<std::string> state_names;
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const {
@@ -110,6 +112,9 @@ class SampledDataLoop {
     options_.validate();
     if (!(state_limit_.array() > 0.0).all())
       throw std::invalid_argument("SampledDataLoop: state limits must be positive");
+    if (!options_.state_names.empty() && options_.state_names.size() != static_cast<std::size_t>(n))
+      throw std::invalid_argument("SampledDataLoop: state_names must name all " + std::to_string(n) +
+                                  " states, got " + std::to_string(options_.state_names.size()));
   }
 
   /// Runs from x0 at t = 0 over the output grid of `simulation` (its integrator settings apply
@@ -248,8 +253,12 @@ class SampledDataLoop {
     for (int i = 0; i < n; ++i) {
       if (std::abs(x(i)) > state_limit_(i)) {
         std::ostringstream message;
-        message << "diverged: |x" << i + 1 << "| = " << std::abs(x(i)) << " exceeded its limit "
-                << state_limit_(i) << " at t = " << t << " s";
+        message << "diverged: ";
+        if (options_.state_names.empty())
+          message << "x" << i + 1;
+        else
+          message << options_.state_names[static_cast<std::size_t>(i)];
+        message << " reached " << x(i) << ", beyond its limit ±" << state_limit_(i) << ", at t = " << t << " s";
         throw std::runtime_error(message.str());
       }
     }
