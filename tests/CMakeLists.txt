@@ -13,6 +13,7 @@ function(backstep_add_test name)
 endfunction()
 
 backstep_add_test(test_dual)
+backstep_add_test(test_argument_checks)
 backstep_add_test(test_dual_edges)
 backstep_add_test(test_reference)
 backstep_add_test(test_lyapunov_identity)

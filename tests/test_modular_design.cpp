@@ -277,13 +277,13 @@ TEST(ParameterIdentifier, InvalidOptionsAreRefusedByName) {
   EXPECT_NE(message(o).find("filter_rate"), std::string::npos);
   o = identifier_options();
   o.prior_sd(2) = -1.0;
-  EXPECT_NE(message(o).find("prior_sd(2)"), std::string::npos);
+  EXPECT_NE(message(o).find("prior_sd entry 3"), std::string::npos);
   o = identifier_options();
   o.drift_intensity(7) = std::nan("");
-  EXPECT_NE(message(o).find("drift_intensity(7)"), std::string::npos);
+  EXPECT_NE(message(o).find("drift_intensity entry 8"), std::string::npos);
   o = identifier_options();
   o.equation_sd(1) = 0.0;
-  EXPECT_NE(message(o).find("equation_sd(1)"), std::string::npos);
+  EXPECT_NE(message(o).find("equation_sd entry 2"), std::string::npos);
   o = identifier_options();
   o.lower(6) = -1.0;  // b_3 is positive: a bounded box must exclude 0
   EXPECT_NE(message(o).find("the bounds of b_3 must exclude 0"), std::string::npos) << message(o);
@@ -299,7 +299,7 @@ TEST(ParameterIdentifier, InvalidOptionsAreRefusedByName) {
   o = identifier_options();
   o.lower(0) = 1.0;
   o.upper(0) = 0.0;
-  EXPECT_NE(message(o).find("lower/upper(0)"), std::string::npos);
+  EXPECT_NE(message(o).find("lower/upper entry 1"), std::string::npos);
   Parameters outside = nominal();
   outside.theta(0) = 100.0;
   EXPECT_NE(message(identifier_options(), outside).find("outside its bounds"), std::string::npos);

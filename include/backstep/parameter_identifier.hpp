@@ -54,6 +54,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/projection.hpp"
 #include "backstep/strict_feedback.hpp"
 
@@ -120,7 +121,7 @@ class ParameterIdentifier {
       throw std::invalid_argument("ParameterIdentifier: the initial estimates must be finite");
     for (int j = 0; j < m; ++j)
       if (estimate_(j) < options_.lower(j) || estimate_(j) > options_.upper(j))
-        throw std::invalid_argument("ParameterIdentifier: initial estimate " + std::to_string(j) +
+        throw std::invalid_argument("ParameterIdentifier: " + checks::entry("initial estimate", j) +
                                     " lies outside its bounds");
     covariance_ = options_.prior_sd.cwiseAbs2().asDiagonal();
     for (int i = 0; i < n; ++i) compensates_ = compensates_ || (options_.measured[i] && options_.sensor_sd(i) > 0.0);
@@ -470,18 +471,14 @@ class ParameterIdentifier {
     auto fail = [](const std::string& what) {
       throw std::invalid_argument("ParameterIdentifier: " + what);
     };
-    if (!(options_.filter_rate > 0.0) || !std::isfinite(options_.filter_rate))
-      fail("filter_rate must be positive and finite");
-    for (int j = 0; j < m; ++j) {
-      const std::string entry = "(" + std::to_string(j) + ")";
-      if (!(options_.prior_sd(j) >= 0.0) || !std::isfinite(options_.prior_sd(j)))
-        fail("prior_sd" + entry + " must be >= 0 and finite");
-      if (!(options_.drift_intensity(j) >= 0.0) || !std::isfinite(options_.drift_intensity(j)))
-        fail("drift_intensity" + entry + " must be >= 0 and finite");
-      if (std::isnan(options_.lower(j)) || std::isnan(options_.upper(j)) ||
-          options_.lower(j) > options_.upper(j))
-        fail("lower/upper" + entry + " must be numbers with lower <= upper");
-    }
+    const std::string where = "ParameterIdentifier: ";
+    checks::require_positive(options_.filter_rate, where + "filter_rate");
+    checks::require_non_negative_entries(options_.prior_sd, where + "prior_sd");
+    checks::require_non_negative_entries(options_.drift_intensity, where + "drift_intensity");
+    for (int j = 0; j < m; ++j)
+      checks::require(!std::isnan(options_.lower(j)) && !std::isnan(options_.upper(j)) &&
+                          options_.lower(j) <= options_.upper(j),
+                      where + checks::entry("lower/upper", j) + " must be numbers with lower <= upper");
     for (int i = 0; i < n; ++i) {
       if (!Structure::is_unknown(i)) continue;
       const int j = p + Structure::kRhoIndex[i];
@@ -490,15 +487,10 @@ class ParameterIdentifier {
         fail("the bounds of b_" + std::to_string(i + 1) + " must exclude 0 on the side of its known sign (" +
              (positive ? "lower > 0" : "upper < 0") + "), or both be infinite");
     }
-    for (int i = 0; i < n; ++i)
-      if (!(options_.equation_sd(i) > 0.0) || !std::isfinite(options_.equation_sd(i)))
-        fail("equation_sd(" + std::to_string(i) + ") must be positive and finite");
+    checks::require_positive_entries(options_.equation_sd, where + "equation_sd");
+    checks::require_non_negative_entries(options_.sensor_sd, where + "sensor_sd");
     bool noisy = false;
-    for (int i = 0; i < n; ++i) {
-      if (!(options_.sensor_sd(i) >= 0.0) || !std::isfinite(options_.sensor_sd(i)))
-        fail("sensor_sd(" + std::to_string(i) + ") must be >= 0 and finite");
-      noisy = noisy || (options_.measured[i] && options_.sensor_sd(i) > 0.0);
-    }
+    for (int i = 0; i < n; ++i) noisy = noisy || (options_.measured[i] && options_.sensor_sd(i) > 0.0);
     if (noisy && !options_.drift_intensity.isZero(0.0))
       fail("the bias compensation (sensor_sd set) needs constant parameters: drift_intensity must be 0");
   }

@@ -16,6 +16,8 @@
 
 #include <Eigen/Core>
 
+#include "backstep/argument_checks.hpp"
+
 namespace backstep {
 
 /// The projected rate of one estimate: zero where it sits at (or past) a bound and the rate
@@ -83,8 +85,8 @@ struct EstimateBounds {
                           : lower > upper                        ? ": min > max"
                                                                  : nullptr;
     if (problem)
-      throw std::invalid_argument(std::string("EstimateBounds: ") + name + "_min/" + name +
-                                  "_max(" + std::to_string(index) + ")" + problem);
+      throw std::invalid_argument("EstimateBounds: " + checks::entry(std::string(name) + "_min/" + name + "_max", index) +
+                                  problem);
   }
   template <class V>
   static bool any_finite(const V& lower, const V& upper) {

@@ -40,6 +40,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/dual.hpp"
 #include "backstep/projection.hpp"
 #include "backstep/reference.hpp"
@@ -671,9 +672,8 @@ class TuningFunctionController {
     if (gains_.c.hasNaN()) fail("Gains::c was not set (an entry is NaN)");
     if (gains_.Gamma.hasNaN()) fail("Gains::Gamma was not set (an entry is NaN)");
     if (gains_.gamma.hasNaN()) fail("Gains::gamma was not set (an entry is NaN)");
-    for (int i = 0; i < n; ++i)
-      if (!(gains_.c(i) > 0.0) || !std::isfinite(gains_.c(i)))
-        fail("gain c_" + std::to_string(i + 1) + " must be positive and finite");
+    const std::string where = "TuningFunctionController: ";
+    for (int i = 0; i < n; ++i) checks::require_positive(gains_.c(i), where + "gain c_" + std::to_string(i + 1));
     if (!gains_.Gamma.allFinite()) fail("Gamma must be finite");
     if constexpr (q > 0) {
       const double scale = gains_.Gamma.cwiseAbs().maxCoeff();
@@ -684,15 +684,10 @@ class TuningFunctionController {
       }
     }
     for (int k = 0; k < r; ++k)
-      if (!(gains_.gamma(k) >= 0.0) || !std::isfinite(gains_.gamma(k)))
-        fail("gamma_" + std::to_string(k + 1) + " must be positive (or zero) and finite");
-    const std::pair<const char*, const StateVector*> kappas[] = {
-        {"kappa_w", &gains_.kappa_w}, {"kappa_theta", &gains_.kappa_theta}, {"kappa_x", &gains_.kappa_x}};
-    for (const auto& [name, kappa] : kappas)
-      for (int i = 0; i < n; ++i)
-        if (!((*kappa)(i) >= 0.0) || !std::isfinite((*kappa)(i)))
-          fail(std::string("Gains::") + name + "(" + std::to_string(i) +
-               ") must be non-negative and finite");
+      checks::require_non_negative(gains_.gamma(k), where + "gamma_" + std::to_string(k + 1));
+    checks::require_non_negative_entries(gains_.kappa_w, where + "Gains::kappa_w");
+    checks::require_non_negative_entries(gains_.kappa_theta, where + "Gains::kappa_theta");
+    checks::require_non_negative_entries(gains_.kappa_x, where + "Gains::kappa_x");
 
     const Bounds& b = gains_.bounds;
     try {
@@ -713,11 +708,10 @@ class TuningFunctionController {
       if (!Structure::is_unknown(i)) continue;
       const int sign = Plant::coefficient_sign[i];
       const int k = Structure::kRhoIndex[i];
-      check_sign("rho(" + std::to_string(k) + ") = 1/b_" + std::to_string(i + 1), sign,
-                 b.rho_min(k), b.rho_max(k));
+      check_sign(checks::entry("rho", k) + " = 1/b_" + std::to_string(i + 1), sign, b.rho_min(k), b.rho_max(k));
       if (const int j = Structure::kBIndex[i]; j >= 0)
-        check_sign("theta(" + std::to_string(j) + ") = b_" + std::to_string(i + 1), sign,
-                   b.theta_min(j), b.theta_max(j));
+        check_sign(checks::entry("theta", j) + " = b_" + std::to_string(i + 1), sign, b.theta_min(j),
+                   b.theta_max(j));
     }
   }
 

@@ -16,6 +16,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/dual.hpp"
 #include "backstep/sim/measurement_model.hpp"
 #include "backstep/strict_feedback.hpp"
@@ -54,14 +55,13 @@ class StrictFeedbackKalmanFilter {
   /// finite (a measured state's σ must be positive).
   StrictFeedbackKalmanFilter(Plant plant, const Options& options, const Vector& x0)
       : plant_(std::move(plant)), options_(options), x_(x0) {
-    for (int i = 0; i < n; ++i) {
-      check(options.process_noise_intensity(i) >= 0.0, "process_noise_intensity", i);
-      check(!options.measured[i] || options.measurement_sd(i) > 0.0, "measurement_sd", i);
-      check(options.quantum(i) >= 0.0 && std::isfinite(options.quantum(i)), "quantum", i);
-      check(options.initial_sd(i) >= 0.0, "initial_sd", i);
-    }
-    if (!(options.max_substep_s > 0.0) || !std::isfinite(options.max_substep_s))
-      throw std::invalid_argument("StrictFeedbackKalmanFilter: max_substep_s must be positive and finite");
+    const std::string where = "StrictFeedbackKalmanFilter: Options::";
+    checks::require_non_negative_entries(options.process_noise_intensity, where + "process_noise_intensity");
+    for (int i = 0; i < n; ++i)
+      if (options.measured[i]) checks::require_positive(options.measurement_sd(i), checks::entry(where + "measurement_sd", i));
+    checks::require_non_negative_entries(options.quantum, where + "quantum");
+    checks::require_non_negative_entries(options.initial_sd, where + "initial_sd");
+    checks::require_positive(options.max_substep_s, where + "max_substep_s");
     if (!x0.allFinite()) throw std::invalid_argument("StrictFeedbackKalmanFilter: x0 must be finite");
     if (!(options.lower.array() < options.upper.array()).all())
       throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::lower must be below upper");
@@ -124,11 +124,6 @@ class StrictFeedbackKalmanFilter {
   const Matrix& covariance() const { return covariance_; }
 
  private:
-  static void check(bool ok, const char* name, int i) {
-    if (!ok)
-      throw std::invalid_argument(std::string("StrictFeedbackKalmanFilter: Options::") + name + "(" +
-                                  std::to_string(i) + ") is not set, negative or not finite");
-  }
 
   // RK4 of the model over h in steps of at most max_substep_s.
   template <class S>

@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep::sim {
@@ -67,10 +68,8 @@ class MeasurementModel {
   MeasurementModel() : MeasurementModel(Options{}) {}
   /// Throws std::invalid_argument naming the first σ or quantum that is negative or not finite.
   explicit MeasurementModel(const Options& options) : options_(options), normal_(options.seed) {
-    for (int i = 0; i < N; ++i) {
-      check(options.noise_sd(i), "noise_sd", i);
-      check(options.quantum(i), "quantum", i);
-    }
+    checks::require_non_negative_entries(options.noise_sd, "MeasurementModel: noise_sd");
+    checks::require_non_negative_entries(options.quantum, "MeasurementModel: quantum");
   }
 
   Vector measure(const Vector& x) {
@@ -88,12 +87,6 @@ class MeasurementModel {
   const Options& options() const { return options_; }
 
  private:
-  static void check(double value, const char* name, int i) {
-    if (!(value >= 0.0) || !std::isfinite(value))
-      throw std::invalid_argument(std::string("MeasurementModel: ") + name + "[" + std::to_string(i) +
-                                  "] must be >= 0 and finite");
-  }
-
   Options options_;
   PortableNormal normal_;
 };

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/sim/arkode_integrator.hpp"
 #include "backstep/sim/command_hold.hpp"
 #include "backstep/sim/cvode_integrator.hpp"
@@ -56,14 +57,13 @@ struct SampledDataOptions {
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const {
-    if (!(sample_period_s > 0.0) || !std::isfinite(sample_period_s))
-      throw std::invalid_argument("sample period must be positive and finite");
-    if (delay_samples < 0) throw std::invalid_argument("delay (samples) must be >= 0");
-    if (!(command_limit > 0.0)) throw std::invalid_argument("command limit must be positive");
-    if (!std::isfinite(initial_command) || std::abs(initial_command) > command_limit)
-      throw std::invalid_argument("initial command must be finite and within the command limit");
-    if (arkode_order != 0 && (arkode_order < 2 || arkode_order > 5))
-      throw std::invalid_argument("ARKODE order must be 0 (ARKODE's default) or in 2..5");
+    checks::require_positive(sample_period_s, "sample period");
+    checks::require(delay_samples >= 0, "delay (samples) must be >= 0");
+    checks::require(command_limit > 0.0, "command limit must be positive");
+    checks::require(std::isfinite(initial_command) && std::abs(initial_command) <= command_limit,
+                    "initial command must be finite and within the command limit");
+    checks::require(arkode_order == 0 || (arkode_order >= 2 && arkode_order <= 5),
+                    "ARKODE order must be 0 (ARKODE's default) or in 2..5");
   }
 };
 

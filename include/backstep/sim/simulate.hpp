@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/sim/cvode_integrator.hpp"
 
 namespace backstep::sim {
@@ -20,14 +21,10 @@ struct SimulationOptions {
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const {
-    if (!(duration_s > 0.0) || !std::isfinite(duration_s))
-      throw std::invalid_argument("duration must be positive and finite");
-    if (!(output_step_s > 0.0) || !std::isfinite(output_step_s))
-      throw std::invalid_argument("output step must be positive and finite");
-    if (output_step_s > duration_s)
-      throw std::invalid_argument("output step must not exceed the duration");
-    if (!(interval_count() <= kMaxIntervals))
-      throw std::invalid_argument("duration / output step must not exceed 1e15 output intervals");
+    checks::require_positive(duration_s, "duration");
+    checks::require_positive(output_step_s, "output step");
+    checks::require(output_step_s <= duration_s, "output step must not exceed the duration");
+    checks::require(interval_count() <= kMaxIntervals, "duration / output step must not exceed 1e15 output intervals");
   }
   /// The largest output grid: its count fits a long with room to spare and k·h stays exact to
   /// the last bit of k.

@@ -1,0 +1,53 @@
+// Checks of options and arguments, worded one way everywhere: what is required of which entry,
+// entries counted from 1 as the math counts them (c_1, b_2, "kappa_w entry 3"), and the value
+// that was given. The analogue of Drake's DRAKE_THROW_UNLESS, with the requirement spelled out.
+#pragma once
+
+#include <charconv>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace backstep::checks {
+
+/// The shortest text that reads back as `value` ("nan", "inf", "-inf" for those).
+inline std::string text_of(double value) {
+  if (std::isnan(value)) return "nan";
+  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
+  char text[32];
+  return std::string(text, std::to_chars(text, text + sizeof text, value).ptr);
+}
+
+/// "name entry k": the entry at 0-based `index` of a vector, counted from 1.
+inline std::string entry(const std::string& name, int index) {
+  return name + " entry " + std::to_string(index + 1);
+}
+
+/// Throws std::invalid_argument(message) unless `condition`.
+inline void require(bool condition, const std::string& message) {
+  if (!condition) throw std::invalid_argument(message);
+}
+
+/// Throws "what must be positive and finite, got v" unless v > 0 and finite.
+inline void require_positive(double value, const std::string& what) {
+  require(value > 0.0 && std::isfinite(value), what + " must be positive and finite, got " + text_of(value));
+}
+
+/// Throws "what must be >= 0 and finite, got v" unless v >= 0 and finite.
+inline void require_non_negative(double value, const std::string& what) {
+  require(value >= 0.0 && std::isfinite(value), what + " must be >= 0 and finite, got " + text_of(value));
+}
+
+/// require_positive on every entry of a vector, each named `entry(name, i)`.
+template <class Vector>
+void require_positive_entries(const Vector& values, const std::string& name) {
+  for (int i = 0; i < static_cast<int>(values.size()); ++i) require_positive(values(i), entry(name, i));
+}
+
+/// require_non_negative on every entry of a vector, each named `entry(name, i)`.
+template <class Vector>
+void require_non_negative_entries(const Vector& values, const std::string& name) {
+  for (int i = 0; i < static_cast<int>(values.size()); ++i) require_non_negative(values(i), entry(name, i));
+}
+
+}  // namespace backstep::checks
