@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "backstep/scenarios/ehss_scenario_file.hpp"
+#include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
 
 namespace backstep::sim {

@@ -10,7 +10,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/scenarios/ehss_scenario.hpp"
 
 namespace backstep::sim {
 

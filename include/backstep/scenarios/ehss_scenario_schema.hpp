@@ -15,7 +15,7 @@
 #include <variant>
 #include <vector>
 
-#include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/scenarios/ehss_scenario.hpp"
 
 namespace backstep::sim {
 
