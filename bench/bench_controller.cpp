@@ -48,8 +48,8 @@ constexpr double kSampleTime_s = 5.0;
 const ControllerInputs& mid_sine_run_inputs() {
   static const ControllerInputs inputs = [] {
     sim::MemoryTrace trace;
-    const sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
-    const sim::EhssRunResult result = sim::run_ehss_simulation(scenario, trace);
+    const scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
+    const scenarios::EhssRunResult result = scenarios::run_ehss_simulation(scenario, trace);
     if (!result.outcome.completed)
       throw std::runtime_error("the sine run failed: " + result.outcome.failure);
     const std::size_t t_column = trace.column("t");
@@ -122,11 +122,11 @@ BENCHMARK(BM_EhssStep_CasadiGenerated);
 // modular design's (damping, Γ = 0, γ = 0), as run_ehss_simulation builds them.
 const FastController::Gains& robust_gains() {
   static const FastController::Gains gains =
-      sim::robust_design_gains(sine_case().scenario.c, 1.0, sine_case().nominal);
+      scenarios::robust_design_gains(sine_case().scenario.c, 1.0, sine_case().nominal);
   return gains;
 }
 const FastController::Gains& modular_gains() {
-  static const FastController::Gains gains = sim::modular_design_gains(sine_case().scenario.c);
+  static const FastController::Gains gains = scenarios::modular_design_gains(sine_case().scenario.c);
   return gains;
 }
 
@@ -171,7 +171,7 @@ EhssIdentifier::Options identifier_options(bool drive_sensors) {
   for (int j = 6; j < 9; ++j) options.lower(j) = magnitude(j) / 3.0;  // b2, b3, b5 > 0
   if (drive_sensors) {
     options.measured = {true, false, true, true, false};
-    options.sensor_sd = ehss.model.to_model(backstep::sim::default_sensor_noise(ehss.model.nominal())).cwiseAbs();
+    options.sensor_sd = ehss.model.to_model(backstep::scenarios::default_sensor_noise(ehss.model.nominal())).cwiseAbs();
     options.drift_intensity.setZero();
   }
   return options;
@@ -205,14 +205,14 @@ struct RecordedSamples {
 constexpr double kModularSampleRate_hz = 5000.0;
 const RecordedSamples& recorded_modular_samples() {
   static const RecordedSamples samples = [] {
-    sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
-    scenario.design = sim::EhssDesign::modular;
+    scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
+    scenario.design = scenarios::EhssDesign::modular;
     scenario.sampling.sample_rate_hz = kModularSampleRate_hz;
     scenario.sampling.noise = true;
     scenario.simulation.duration_s = 0.5;
     scenario.simulation.output_step_s = 1.0 / kModularSampleRate_hz;
     sim::MemoryTrace trace;
-    const sim::EhssRunResult result = sim::run_ehss_simulation(scenario, trace);
+    const scenarios::EhssRunResult result = scenarios::run_ehss_simulation(scenario, trace);
     if (!result.outcome.completed) throw std::runtime_error("the modular run failed: " + result.outcome.failure);
     const ehss::ControllerModel& model = sine_case().model;
     RecordedSamples out;
@@ -241,7 +241,7 @@ void run_modular_samples(benchmark::State& state, const Controller& controller) 
   filter.measurement_sd = identifier_settings.sensor_sd;
   filter.initial_sd = filter.measurement_sd;
   filter.measured = identifier_settings.measured;
-  const sim::EhssRobustTuning tuning;
+  const scenarios::EhssRobustTuning tuning;
   for (int i = 0; i < 5; ++i) filter.process_noise_intensity(i) = tuning.process_noise[i];
   sim::SampledDataOptions sampling;
   sampling.sample_period_s = 1.0 / kModularSampleRate_hz;

@@ -67,8 +67,8 @@ class FinalPositionSink final : public sim::TraceSink {
 
 // The sine case with adaptation rate gamma and the controller sampled at sample_rate_hz
 // (0: continuous, the thesis' setting); everything else as EhssScenario::defaults.
-sim::EhssScenario sine_scenario(double gamma, double sample_rate_hz) {
-  sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
+scenarios::EhssScenario sine_scenario(double gamma, double sample_rate_hz) {
+  scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
   scenario.gamma = gamma;
   scenario.sampling.sample_rate_hz = sample_rate_hz;
   return scenario;
@@ -76,9 +76,9 @@ sim::EhssScenario sine_scenario(double gamma, double sample_rate_hz) {
 
 // The sine case of the modular design sampled at sample_rate_hz with the default noise, the
 // plant integrated between samples by `integrator`.
-sim::EhssScenario modular_sine_scenario(double sample_rate_hz, sim::PieceIntegrator integrator) {
-  sim::EhssScenario scenario = sine_scenario(/*gamma=*/1.0, sample_rate_hz);
-  scenario.design = sim::EhssDesign::modular;
+scenarios::EhssScenario modular_sine_scenario(double sample_rate_hz, sim::PieceIntegrator integrator) {
+  scenarios::EhssScenario scenario = sine_scenario(/*gamma=*/1.0, sample_rate_hz);
+  scenario.design = scenarios::EhssDesign::modular;
   scenario.sampling.noise = true;
   scenario.sampling.integrator = integrator;
   return scenario;
@@ -87,16 +87,16 @@ sim::EhssScenario modular_sine_scenario(double sample_rate_hz, sim::PieceIntegra
 // x_L(10 s) of the scenario integrated with rtol 1e-12, atol 1e-14: the yardstick for the runs
 // at rtol 1e-8 (for the default case the peer agrees to ~2e-10 m there). Computed once per
 // (γ, sample rate, integrator), after the first timed run of a benchmark.
-double converged_final_position_m(const sim::EhssScenario& timed) {
+double converged_final_position_m(const scenarios::EhssScenario& timed) {
   static std::map<std::tuple<double, double, int>, double> positions;
   const std::tuple<double, double, int> key{timed.gamma, timed.sampling.sample_rate_hz,
                                             static_cast<int>(timed.sampling.integrator)};
   if (const auto found = positions.find(key); found != positions.end()) return found->second;
-  sim::EhssScenario scenario = timed;
+  scenarios::EhssScenario scenario = timed;
   scenario.simulation.cvode.relative_tolerance = 1e-12;
   scenario.simulation.cvode.absolute_tolerance = 1e-14;
   FinalPositionSink sink;
-  const sim::EhssRunResult result = sim::run_ehss_simulation(scenario, sink);
+  const scenarios::EhssRunResult result = scenarios::run_ehss_simulation(scenario, sink);
   if (!result.outcome.completed)
     throw std::runtime_error("the converged sine run failed: " + result.outcome.failure);
   return positions[key] = sink.final_position_m();
@@ -104,8 +104,8 @@ double converged_final_position_m(const sim::EhssScenario& timed) {
 
 void report_run(benchmark::State& state, const sim::CvodeStatistics& statistics,
                 double final_position_m, std::uint64_t allocations,
-                const sim::EhssScenario& scenario =
-                    sim::EhssScenario::defaults(sim::EhssCase::sine)) {
+                const scenarios::EhssScenario& scenario =
+                    scenarios::EhssScenario::defaults(scenarios::EhssCase::sine)) {
   state.counters["integrator_steps"] = static_cast<double>(statistics.steps);
   state.counters["rhs_evals"] = static_cast<double>(statistics.total_rhs_calls());
   state.counters["jacobian_evals"] = static_cast<double>(statistics.jacobian_evaluations);
@@ -116,12 +116,12 @@ void report_run(benchmark::State& state, const sim::CvodeStatistics& statistics,
 }
 
 // Times run_ehss_simulation(scenario), the rows discarded.
-void run_scenario_benchmark(benchmark::State& state, const sim::EhssScenario& scenario) {
+void run_scenario_benchmark(benchmark::State& state, const scenarios::EhssScenario& scenario) {
   FinalPositionSink sink;
-  sim::EhssRunResult result;
+  scenarios::EhssRunResult result;
   const std::uint64_t allocations_before = heap_allocations();
   for (auto _ : state) {
-    result = sim::run_ehss_simulation(scenario, sink);
+    result = scenarios::run_ehss_simulation(scenario, sink);
     if (!result.outcome.completed) {
       state.SkipWithError(("the sine run failed: " + result.outcome.failure).c_str());
       return;
@@ -134,7 +134,7 @@ void run_scenario_benchmark(benchmark::State& state, const sim::EhssScenario& sc
 }
 
 void BM_EhssSineSimulation_Ours(benchmark::State& state) {
-  run_scenario_benchmark(state, sim::EhssScenario::defaults(sim::EhssCase::sine));
+  run_scenario_benchmark(state, scenarios::EhssScenario::defaults(scenarios::EhssCase::sine));
 }
 BENCHMARK(BM_EhssSineSimulation_Ours)
     ->Unit(benchmark::kMillisecond)

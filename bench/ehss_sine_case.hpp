@@ -10,21 +10,21 @@ namespace backstep::bench {
 
 using ehss::ControllerModel;
 using ehss::FastController;
-using GenericEhssController = sim::EhssGenericController;
-using SineClosedLoop = sim::EhssClosedLoop<FastController>;
+using GenericEhssController = scenarios::EhssGenericController;
+using SineClosedLoop = scenarios::EhssClosedLoop<FastController>;
 
 struct EhssSineCase {
-  sim::EhssScenario scenario = sim::EhssScenario::defaults(sim::EhssCase::sine);
+  scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
   ControllerModel model{scenario.controller_nominal, ehss::Scaling{}};
   ControllerModel::Parameters nominal = model.nominal_parameters();
-  AnyReference reference = sim::model_reference(sim::EhssCase::sine, model.scaling().length_m);
-  FastController::Gains gains = sim::normalized_gains(scenario.c, scenario.gamma, nominal);
+  AnyReference reference = scenarios::model_reference(scenarios::EhssCase::sine, model.scaling().length_m);
+  FastController::Gains gains = scenarios::normalized_gains(scenario.c, scenario.gamma, nominal);
   FastController fast{model, reference, gains};
   GenericEhssController generic{model, reference, gains};
-  SineClosedLoop loop = sim::make_closed_loop(fast, sim::make_plant(scenario), model);
+  SineClosedLoop loop = scenarios::make_closed_loop(fast, scenarios::make_plant(scenario), model);
 
   /// At rest with the nominal estimates and Q = 0, as run_ehss_simulation starts.
-  SineClosedLoop::Vector initial_state() const { return sim::initial_state(loop, model); }
+  SineClosedLoop::Vector initial_state() const { return scenarios::initial_state(loop, model); }
 };
 
 }  // namespace backstep::bench

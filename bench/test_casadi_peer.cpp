@@ -212,10 +212,10 @@ TEST(CasadiPeerClosedLoop, ExactJacobianMatchesCentralDifferencesOfOurRhs) {
 
 TEST(CasadiPeerClosedLoop, RebuiltSineCaseReproducesRunEhssSimulation) {
   const EhssSineCase ehss;
-  sim::EhssScenario scenario = ehss.scenario;
+  scenarios::EhssScenario scenario = ehss.scenario;
   scenario.simulation.duration_s = 0.5;
   sim::MemoryTrace trace;
-  const sim::EhssRunResult reference = sim::run_ehss_simulation(scenario, trace);
+  const scenarios::EhssRunResult reference = scenarios::run_ehss_simulation(scenario, trace);
   ASSERT_TRUE(reference.outcome.completed) << reference.outcome.failure;
 
   std::vector<double> positions;

@@ -11,7 +11,8 @@
 #include "backstep/scenarios/ehss_study.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
+using namespace backstep::sim;
 namespace {
 
 EhssRunResult run_with(EhssScenario s, PieceIntegrator integrator) {
@@ -54,4 +55,4 @@ TEST(EhssPieceIntegrators, AContinuousRunIsTheSameWhicheverIntegratorItNames) {
 }
 
 }  // namespace
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -14,14 +14,14 @@
 
 namespace {
 
-using backstep::sim::EhssFieldInput;
-using backstep::sim::EhssOptionError;
-using backstep::sim::EhssRunOptions;
-using backstep::sim::EhssScenario;
-using backstep::sim::ehss_flag_of_field;
-using backstep::sim::ehss_scenario_from_options;
-using backstep::sim::find_ehss_scenario_problem;
-using backstep::sim::find_row_limit_problem;
+using backstep::scenarios::EhssFieldInput;
+using backstep::scenarios::EhssOptionError;
+using backstep::scenarios::EhssRunOptions;
+using backstep::scenarios::EhssScenario;
+using backstep::scenarios::ehss_flag_of_field;
+using backstep::scenarios::ehss_scenario_from_options;
+using backstep::scenarios::find_ehss_scenario_problem;
+using backstep::scenarios::find_row_limit_problem;
 
 // The options' refusal, or std::nullopt when they are accepted.
 std::optional<EhssOptionError> refusal_of(const EhssRunOptions& o) {
@@ -37,8 +37,8 @@ void give(EhssRunOptions& o, const char* keyword, EhssFieldInput value) { o.fiel
 
 TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
   const auto s = ehss_scenario_from_options(EhssRunOptions{});
-  const auto defaults = backstep::sim::EhssScenario::defaults(backstep::sim::EhssCase::step);
-  EXPECT_EQ(s.reference_case, backstep::sim::EhssCase::step);
+  const auto defaults = backstep::scenarios::EhssScenario::defaults(backstep::scenarios::EhssCase::step);
+  EXPECT_EQ(s.reference_case, backstep::scenarios::EhssCase::step);
   EXPECT_EQ(s.c, defaults.c);
   EXPECT_EQ(s.gamma, 1.0);
   EXPECT_EQ(s.simulation.duration_s, 2.0);
@@ -50,9 +50,9 @@ TEST(EhssOptions, TheDefaultsAreTheThesisStepAsEhssSimRunsIt) {
   EXPECT_FALSE(s.sampling.sampled());
   EXPECT_EQ(s.spool_command_limit_m, 0.0);
   EXPECT_EQ(s.modes_interval_s, 0.0);
-  EXPECT_EQ(s.design, backstep::sim::EhssDesign::thesis);
-  EXPECT_EQ(s.plant, backstep::sim::EhssPlantKind::real);
-  EXPECT_EQ(s.controller_path, backstep::sim::ControllerPath::closed_form);
+  EXPECT_EQ(s.design, backstep::scenarios::EhssDesign::thesis);
+  EXPECT_EQ(s.plant, backstep::scenarios::EhssPlantKind::real);
+  EXPECT_EQ(s.controller_path, backstep::scenarios::ControllerPath::closed_form);
 }
 
 TEST(EhssOptions, EveryOptionReachesTheScenario) {
@@ -74,12 +74,12 @@ TEST(EhssOptions, EveryOptionReachesTheScenario) {
   give(o, "design", std::string("robust"));
   give(o, "case", std::string("sine"));  // the case chooses the defaults wherever it stands
   const auto s = ehss_scenario_from_options(o);
-  EXPECT_EQ(s.reference_case, backstep::sim::EhssCase::sine);
+  EXPECT_EQ(s.reference_case, backstep::scenarios::EhssCase::sine);
   EXPECT_EQ(s.simulation.duration_s, 10.0);  // the sine's default
   EXPECT_EQ(s.c, (std::array<double, 5>{1, 2, 3, 4, 5}));
   EXPECT_EQ(s.gamma, 0.5);
-  EXPECT_EQ(s.plant, backstep::sim::EhssPlantKind::matched);
-  EXPECT_EQ(s.controller_path, backstep::sim::ControllerPath::dual_numbers);
+  EXPECT_EQ(s.plant, backstep::scenarios::EhssPlantKind::matched);
+  EXPECT_EQ(s.controller_path, backstep::scenarios::ControllerPath::dual_numbers);
   EXPECT_EQ(s.simulation.cvode.relative_tolerance, 1e-6);
   EXPECT_EQ(s.simulation.cvode.absolute_tolerance, 1e-9);
   EXPECT_EQ(s.simulation.output_step_s, 2e-3);
@@ -90,13 +90,13 @@ TEST(EhssOptions, EveryOptionReachesTheScenario) {
   EXPECT_EQ(s.sampling.seed, 42u);
   EXPECT_EQ(s.sampling.delay_samples, 1);
   EXPECT_EQ(s.spool_command_limit_m, 4e-3);
-  EXPECT_EQ(s.design, backstep::sim::EhssDesign::robust);
+  EXPECT_EQ(s.design, backstep::scenarios::EhssDesign::robust);
 
   EhssRunOptions modes;
   modes.modes = true;
   give(modes, "duration", 0.5);
   const auto m = ehss_scenario_from_options(modes);
-  EXPECT_EQ(m.modes_interval_s, backstep::sim::kModesInterval_s);
+  EXPECT_EQ(m.modes_interval_s, backstep::scenarios::kModesInterval_s);
   EXPECT_EQ(m.simulation.duration_s, 0.5);
 }
 
@@ -189,14 +189,14 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"modesSampled", [](EhssRunOptions& o) { o.modes = true; give(o, "sample_rate", 5000.0); }, "modes",
                 "continuous",
                 [](EhssScenario& s) {
-                  s.modes_interval_s = backstep::sim::kModesInterval_s;
+                  s.modes_interval_s = backstep::scenarios::kModesInterval_s;
                   s.sampling.sample_rate_hz = 5000;
                 }},
         Refusal{"design", [](EhssRunOptions& o) { give(o, "design", std::string("bold")); }, "design",
                 "thesis, robust"}));
 
 TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
-  EhssScenario s = EhssScenario::defaults(backstep::sim::EhssCase::step);
+  EhssScenario s = EhssScenario::defaults(backstep::scenarios::EhssCase::step);
   s.simulation.duration_s = 0.02;  // t = 0, 0.001, ..., 0.02: 21 rows
   EXPECT_FALSE(find_row_limit_problem(s, 21).has_value());
   const auto refused = find_row_limit_problem(s, 20);
@@ -205,7 +205,7 @@ TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
   // Beyond what a long counts: the count is a double, refused rather than wrapped.
   s.simulation.duration_s = 1e300;
   s.simulation.output_step_s = 1e-300;
-  EXPECT_TRUE(find_row_limit_problem(s, backstep::sim::kMaxRowsLimit).has_value());
+  EXPECT_TRUE(find_row_limit_problem(s, backstep::scenarios::kMaxRowsLimit).has_value());
   // A duration or step that is no number of rows at all is find_ehss_scenario_problem's.
   for (const double step : {0.0, -1.0, kNan, kInf}) {
     s.simulation.duration_s = 1.0;

@@ -13,7 +13,8 @@
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
+using namespace backstep::sim;
 namespace {
 
 void expect_same_parameters(const ehss::PhysicalParameters& a, const ehss::PhysicalParameters& b,
@@ -301,4 +302,4 @@ TEST(EhssScenarioFile, TheShippedScenariosAndTheDocsAreWhatTheWriterWrites) {
 }
 
 }  // namespace
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -16,6 +16,8 @@ namespace {
 
 using namespace backstep::sim;
 
+using namespace backstep::scenarios;
+
 TEST(EhssScenarioSchema, KeysFlagsAndKeywordsAreEachUnique) {
   EhssScenario s = EhssScenario::defaults(EhssCase::step);
   const std::vector<EhssField> fields = ehss_scenario_fields(s);

@@ -14,7 +14,8 @@
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
+using namespace backstep::sim;
 namespace {
 
 struct SimulatedRun {
@@ -640,4 +641,4 @@ TEST(EhssSaturation, ModularDesignCompletesTheSineOnAThirdOfAMillimetreStroke) {
 }
 
 }  // namespace
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

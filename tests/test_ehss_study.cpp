@@ -8,7 +8,8 @@
 
 #include <gtest/gtest.h>
 
-namespace backstep::sim {
+namespace backstep::scenarios {
+using namespace backstep::sim;
 namespace {
 
 TEST(EhssStudy, ListsEveryDesignRunOnceWithUniqueNames) {
@@ -131,4 +132,4 @@ TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
 }
 
 }  // namespace
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -46,9 +46,9 @@
 
 namespace {
 
-using backstep::sim::EhssCase;
-using backstep::sim::EhssPlantKind;
-using backstep::sim::EhssScenario;
+using backstep::scenarios::EhssCase;
+using backstep::scenarios::EhssPlantKind;
+using backstep::scenarios::EhssScenario;
 
 constexpr int kExitBadInput = 2;
 constexpr int kExitSimulationFailed = 3;  // also a write error or an internal error
@@ -57,8 +57,8 @@ constexpr int kExitSimulationFailed = 3;  // also a write error or an internal e
 // samples, γ, the delay and the seed are the library's (ehss_simulation.hpp); here the threads
 // and robustness draws of the study (each draw is six runs whose results, ~2 KB each, are held
 // until the summary).
-using backstep::sim::kDefaultMaxRows;
-using backstep::sim::kMaxRowsLimit;
+using backstep::scenarios::kDefaultMaxRows;
+using backstep::scenarios::kMaxRowsLimit;
 constexpr int kMaxJobs = 256;
 constexpr int kMaxDraws = 10'000;
 
@@ -83,7 +83,7 @@ CLI::Validator integer_in(long long lo, unsigned long long hi) {
   return CLI::Validator(
       [lo, hi, range](std::string& text) -> std::string {
         if (looks_like_flag(text)) return missing_value(text);
-        if (!backstep::sim::is_ehss_decimal_integer(text)) return "must be " + range + ", got '" + text + "'";
+        if (!backstep::scenarios::is_ehss_decimal_integer(text)) return "must be " + range + ", got '" + text + "'";
         errno = 0;
         if (text[0] == '-') {
           const long long value = std::strtoll(text.c_str(), nullptr, 10);
@@ -116,6 +116,7 @@ CLI::Validator field_value(const std::string& key) {
   return CLI::Validator(
       [key](std::string& text) -> std::string {
         using namespace backstep::sim;
+        using namespace backstep::scenarios;
         EhssScenario scratch = EhssScenario::defaults(EhssCase::step);
         const std::vector<EhssField> fields = ehss_scenario_fields(scratch);
         const EhssField& field = *find_ehss_field(fields, key);
@@ -231,7 +232,7 @@ std::string finish_trace(backstep::sim::CsvTraceFile& file, std::string failure)
 // What a run asks beyond its scenario: where it writes, its limits, the scenario file.
 struct RunCommand {
   long long max_rows = kDefaultMaxRows;
-  long long max_samples = backstep::sim::kDefaultMaxSamples;
+  long long max_samples = backstep::scenarios::kDefaultMaxSamples;
   std::string out;
   std::string modes_out;
   std::string scenario_path;
@@ -242,6 +243,7 @@ struct RunCommand {
 // default (both cases' where they differ). `texts` receives the given texts by field key.
 void add_field_flags(CLI::App& app, std::map<std::string, std::string>& texts) {
   using namespace backstep::sim;
+  using namespace backstep::scenarios;
   EhssScenario step = EhssScenario::defaults(EhssCase::step), sine = EhssScenario::defaults(EhssCase::sine);
   const std::vector<EhssField> step_fields = ehss_scenario_fields(step), sine_fields = ehss_scenario_fields(sine);
   for (const EhssField& field : step_fields) {
@@ -277,6 +279,7 @@ struct IdentifyCommand {
 // `ehss_sim identify`: the log through the identifier; the nominal model it finds to stdout.
 int run_identify(const IdentifyCommand& command) {
   using namespace backstep::sim;
+  using namespace backstep::scenarios;
   EhssScenario scenario = EhssScenario::defaults(EhssCase::sine);
   try {
     if (!command.scenario.empty()) scenario = read_ehss_scenario_file(command.scenario).scenario;
@@ -342,6 +345,7 @@ void study_progress(int done, int total, double elapsed, const std::string& name
 int run_rig_study(const StudyCommand& command) {
   namespace fs = std::filesystem;
   using namespace backstep::sim;
+  using namespace backstep::scenarios;
   const fs::path dir(command.out);
   const std::vector<fs::path> outputs{dir / "rig.csv", dir / "rig.md", dir / "sensors.md"};
   if (!prepare_study_folder(dir, outputs)) return kExitBadInput;
@@ -370,6 +374,7 @@ int run_rig_study(const StudyCommand& command) {
 int run_study(const StudyCommand& command) {
   namespace fs = std::filesystem;
   using namespace backstep::sim;
+  using namespace backstep::scenarios;
   if (command.rig) return run_rig_study(command);
   const fs::path dir(command.out);
   const auto progress = study_progress;
@@ -464,11 +469,11 @@ int run_study(const StudyCommand& command) {
 }
 
 // The modes of the linearized loop along the run, and on stderr the period they allow.
-void write_modes(const backstep::sim::EhssRunResult& result, backstep::sim::CsvTraceFile& file) {
+void write_modes(const backstep::scenarios::EhssRunResult& result, backstep::sim::CsvTraceFile& file) {
   file.header({"t", "fastest_rad_s", "fastest_damping", "euler_max_period_s", "limiting_re_rad_s",
                "limiting_im_rad_s", "growing_modes", "sampled_max_period_s"});
-  const backstep::sim::EhssModeSample* euler = nullptr;
-  const backstep::sim::EhssModeSample* sampled = nullptr;
+  const backstep::scenarios::EhssModeSample* euler = nullptr;
+  const backstep::scenarios::EhssModeSample* sampled = nullptr;
   for (const auto& m : result.modes) {
     file.row({m.t, m.fastest_rad_s, m.fastest_damping, m.max_stable_period_s, m.limiting_real,
               m.limiting_imag, static_cast<double>(m.growing_modes), m.sampled_max_stable_period_s});
@@ -496,7 +501,7 @@ int run_command_line(int argc, char** argv) {
   app.add_option("--max-rows", o.max_rows, "Refuse a run that would write more rows (~430 bytes each)")
       ->transform(integer_in(1, kMaxRowsLimit))->capture_default_str();
   app.add_option("--max-samples", o.max_samples, "Refuse a sampled run that would take more samples")
-      ->transform(integer_in(1, backstep::sim::kMaxSamplesLimit))->capture_default_str();
+      ->transform(integer_in(1, backstep::scenarios::kMaxSamplesLimit))->capture_default_str();
   app.add_option("--out", o.out, "Output CSV path (default: ehss_<case>.csv); only a regular file (or a link to one) is replaced")
       ->check(kText);
   app.add_option("--modes", o.modes_out,
@@ -563,27 +568,27 @@ int run_command_line(int argc, char** argv) {
         given("--case") ? std::optional<EhssCase>(case_text->second == "step" ? EhssCase::step : EhssCase::sine)
                         : std::nullopt;
     // The file sets the defaults, then every flag given explicitly wins.
-    std::optional<backstep::sim::EhssScenarioFile> file;
+    std::optional<backstep::scenarios::EhssScenarioFile> file;
     if (!o.scenario_path.empty()) {
       try {
-        file = backstep::sim::read_ehss_scenario_file(o.scenario_path, flag_case);
-      } catch (const backstep::sim::EhssScenarioFileError& e) {
+        file = backstep::scenarios::read_ehss_scenario_file(o.scenario_path, flag_case);
+      } catch (const backstep::scenarios::EhssScenarioFileError& e) {
         throw CLI::ValidationError("--scenario", e.what());
       }
       scenario = file->scenario;
     } else {
       scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
     }
-    for (const backstep::sim::EhssField& field : backstep::sim::ehss_scenario_fields(scenario))
+    for (const backstep::scenarios::EhssField& field : backstep::scenarios::ehss_scenario_fields(scenario))
       if (!field.flag.empty() && given("--" + field.flag)) field.set_text(field_texts.at(field.key));
-    if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::sim::kModesInterval_s;
-    if (const auto rows = backstep::sim::find_row_limit_problem(scenario, o.max_rows))
+    if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::scenarios::kModesInterval_s;
+    if (const auto rows = backstep::scenarios::find_row_limit_problem(scenario, o.max_rows))
       throw CLI::ValidationError("--max-rows", *rows);
-    if (const auto samples = backstep::sim::find_sample_limit_problem(scenario, o.max_samples))
+    if (const auto samples = backstep::scenarios::find_sample_limit_problem(scenario, o.max_samples))
       throw CLI::ValidationError("--max-samples", *samples);
     // The library's own refusal, named by the flag that set the field, else by the file.
-    if (const auto problem = backstep::sim::find_ehss_scenario_problem(scenario)) {
-      const char* option = backstep::sim::ehss_flag_of_field(problem->field);
+    if (const auto problem = backstep::scenarios::find_ehss_scenario_problem(scenario)) {
+      const char* option = backstep::scenarios::ehss_flag_of_field(problem->field);
       const std::string flag = option != nullptr ? std::string("--") + option : std::string();
       if (!flag.empty() && given(flag)) throw CLI::ValidationError(flag, problem->message);
       if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
@@ -602,7 +607,7 @@ int run_command_line(int argc, char** argv) {
   }
   if (o.print_scenario) {
     std::signal(SIGXFSZ, SIG_IGN);  // a file size limit: EFBIG and exit 3, not death by signal
-    backstep::sim::write_ehss_scenario(std::cout, scenario);
+    backstep::scenarios::write_ehss_scenario(std::cout, scenario);
     std::cout.flush();
     if (!std::cout) {
       std::cerr << "ehss_sim: error: --print-scenario: writing to stdout failed\n";
@@ -634,10 +639,10 @@ int run_command_line(int argc, char** argv) {
     }
   }
 
-  backstep::sim::EhssRunResult result;
+  backstep::scenarios::EhssRunResult result;
   std::string failure;
   try {
-    result = backstep::sim::run_ehss_simulation(scenario, *file);
+    result = backstep::scenarios::run_ehss_simulation(scenario, *file);
     if (!result.outcome.completed) failure = result.outcome.failure;
   } catch (const std::invalid_argument& e) {
     std::cerr << "ehss_sim: error: " << e.what() << "\n";
@@ -664,11 +669,11 @@ int run_command_line(int argc, char** argv) {
     }
   }
   const auto& stats = result.outcome.statistics;
-  const char* design = scenario.design == backstep::sim::EhssDesign::robust    ? "robust design"
-                       : scenario.design == backstep::sim::EhssDesign::modular ? "modular design"
+  const char* design = scenario.design == backstep::scenarios::EhssDesign::robust    ? "robust design"
+                       : scenario.design == backstep::scenarios::EhssDesign::modular ? "modular design"
                                                                                : "thesis design";
   const std::string controller_label =
-      scenario.controller_kind == backstep::sim::EhssControllerKind::pid
+      scenario.controller_kind == backstep::scenarios::EhssControllerKind::pid
           ? std::string("PID controller")
           : std::string(design) + (result.generated_law ? " (closed form)" : " (dual-number core)");
   const bool arkode = scenario.sampling.sampled() &&

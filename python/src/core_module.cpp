@@ -28,6 +28,7 @@
 
 namespace py = pybind11;
 using namespace backstep::sim;
+using namespace backstep::scenarios;
 
 namespace {
 

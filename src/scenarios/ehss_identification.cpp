@@ -19,7 +19,7 @@
 #include "backstep/ehss/model.hpp"
 #include "ehss_identifier.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 using ehss::ControllerModel;
@@ -235,4 +235,4 @@ void write_ehss_identification(std::ostream& out, const EhssIdentification& iden
   }
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -10,7 +10,7 @@
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 
-namespace backstep::sim::detail {
+namespace backstep::scenarios::detail {
 
 /// ϑ = [θ; b2, b3, b5] around the nominal values (or, for the oracle, the rig's true values
 /// held), the scenario's sensors with their σ, equation errors from the sensors' σ.
@@ -26,4 +26,4 @@ ehss::ControllerModel::State ehss_model_limit(const EhssScenario& s, const ehss:
 std::vector<EhssEstimateSummary> ehss_estimate_summaries(const ParameterIdentifier<ehss::ControllerModel>& identifier,
                                                          const Eigen::Matrix<double, 9, 1>& truth);
 
-}  // namespace backstep::sim::detail
+}  // namespace backstep::scenarios::detail

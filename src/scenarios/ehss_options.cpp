@@ -7,7 +7,7 @@
 
 #include "backstep/scenarios/ehss_scenario_schema.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 std::string text_of(double value) {
@@ -116,4 +116,4 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
   return scenario;
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -11,13 +11,13 @@
 #include "backstep/sim/sampled_modular_controller.hpp"
 #include "backstep/sim/simulate.hpp"
 
-namespace backstep::sim::runner {
+namespace backstep::scenarios::runner {
 namespace {
 
 template <class Controller>
 EhssRunResult run_continuous_loop(const EhssScenario& s, const Controller& controller,
                              const ControllerModel& model, const GenericController& generic,
-                             TraceSink& sink) {
+                             sim::TraceSink& sink) {
   const double limit = command_limit_model(s, model);
   const auto loop = make_closed_loop(controller, make_plant(s), model, limit);
   const auto y0 = initial_state(loop, model);
@@ -48,7 +48,7 @@ EhssRunResult run_continuous_loop(const EhssScenario& s, const Controller& contr
 template <class Controller, class Dsp>
 EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controller, Dsp dsp,
                               const ControllerModel& model, const GenericController& generic,
-                              TraceSink& sink) {
+                              sim::TraceSink& sink) {
   auto loop = sim::make_sampled_loop(std::move(dsp), EhssPlantField{make_plant(s), model},
                                      make_measurement(s, model), make_sampled_options(s, model),
                                      sampled_state_limit(s, model));
@@ -88,7 +88,7 @@ EhssRunResult run_sampled_dsp(const EhssScenario& s, const Controller& controlle
 template <class Controller>
 EhssRunResult run_sampled_loop(const EhssScenario& s, const Controller& controller,
                           const ControllerModel& model, const GenericController& generic,
-                          TraceSink& sink) {
+                          sim::TraceSink& sink) {
   if (s.design == EhssDesign::modular) {
     std::optional<sim::StrictFeedbackKalmanFilter<ControllerModel>> filter;
     if (s.modular.state_filter) filter.emplace(make_filter(s, model));
@@ -111,20 +111,20 @@ EhssRunResult run_sampled_loop(const EhssScenario& s, const Controller& controll
 }  // namespace
 
 EhssRunResult run_continuous(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                             const GenericController& generic, TraceSink& sink) {
+                             const GenericController& generic, sim::TraceSink& sink) {
   return run_continuous_loop(s, controller, model, generic, sink);
 }
 EhssRunResult run_continuous(const EhssScenario& s, const ehss::FastController& controller,
-                             const ControllerModel& model, const GenericController& generic, TraceSink& sink) {
+                             const ControllerModel& model, const GenericController& generic, sim::TraceSink& sink) {
   return run_continuous_loop(s, controller, model, generic, sink);
 }
 EhssRunResult run_sampled(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                          const GenericController& generic, TraceSink& sink) {
+                          const GenericController& generic, sim::TraceSink& sink) {
   return run_sampled_loop(s, controller, model, generic, sink);
 }
 EhssRunResult run_sampled(const EhssScenario& s, const ehss::FastController& controller, const ControllerModel& model,
-                          const GenericController& generic, TraceSink& sink) {
+                          const GenericController& generic, sim::TraceSink& sink) {
   return run_sampled_loop(s, controller, model, generic, sink);
 }
 
-}  // namespace backstep::sim::runner
+}  // namespace backstep::scenarios::runner

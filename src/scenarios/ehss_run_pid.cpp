@@ -3,7 +3,7 @@
 
 #include "backstep/sim/simulate.hpp"
 
-namespace backstep::sim::runner {
+namespace backstep::scenarios::runner {
 namespace {
 
 // u = sat(Kp e + Ki ∫e + Kd ė) in metres from the error terms.
@@ -91,7 +91,7 @@ class SampledPid {
 // Rows of the PID's trace: t, y_r, x, u, e, ∫e (and the sampled columns).
 class PidRowWriter {
  public:
-  PidRowWriter(const EhssScenario& s, TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
+  PidRowWriter(const EhssScenario& s, sim::TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
       : rows_(s, trace_columns(s, ehss_pid_trace_columns()), sink, result, metrics) {}
   std::size_t write(double t, double reference_m, const ehss::PhysicalState& x, double u_m,
                     double integral_m_s) {
@@ -109,7 +109,7 @@ class PidRowWriter {
 }  // namespace
 
 EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
-                      const AnyReference& reference, TraceSink& sink) {
+                      const AnyReference& reference, sim::TraceSink& sink) {
   EhssRunResult result;
   RunMetrics metrics(s);
   PidRowWriter writer(s, sink, result, metrics);
@@ -144,4 +144,4 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
   return result;
 }
 
-}  // namespace backstep::sim::runner
+}  // namespace backstep::scenarios::runner

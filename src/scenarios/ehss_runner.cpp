@@ -6,7 +6,7 @@
 
 #include "backstep/parameter_identifier.hpp"
 
-namespace backstep::sim::runner {
+namespace backstep::scenarios::runner {
 
 double command_limit_model(const EhssScenario& s, const ControllerModel& model) {
   return s.spool_command_limit_m > 0.0 ? s.spool_command_limit_m / model.scaling().spool_m
@@ -137,9 +137,9 @@ sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario&
   return sim::StrictFeedbackKalmanFilter<ControllerModel>(model, options, model.to_model(ehss::PhysicalState::Zero()));
 }
 
-}  // namespace backstep::sim::runner
+}  // namespace backstep::scenarios::runner
 
-namespace backstep::sim::detail {
+namespace backstep::scenarios::detail {
 
 using ehss::ControllerModel;
 
@@ -210,4 +210,4 @@ ControllerModel::State ehss_model_limit(const EhssScenario& s, const ControllerM
   return limit;
 }
 
-}  // namespace backstep::sim::detail
+}  // namespace backstep::scenarios::detail

@@ -28,7 +28,7 @@
 #include "ehss_identifier.hpp"
 #include "ehss_scenario_queries.hpp"
 
-namespace backstep::sim::runner {
+namespace backstep::scenarios::runner {
 
 using ehss::ControllerModel;
 using GenericController = EhssGenericController;
@@ -36,15 +36,15 @@ using GenericController = EhssGenericController;
 // ---- The runners (ehss_run_adaptive.cpp, ehss_run_pid.cpp) ----
 
 EhssRunResult run_continuous(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                             const GenericController& generic, TraceSink& sink);
+                             const GenericController& generic, sim::TraceSink& sink);
 EhssRunResult run_continuous(const EhssScenario& s, const ehss::FastController& controller,
-                             const ControllerModel& model, const GenericController& generic, TraceSink& sink);
+                             const ControllerModel& model, const GenericController& generic, sim::TraceSink& sink);
 EhssRunResult run_sampled(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                          const GenericController& generic, TraceSink& sink);
+                          const GenericController& generic, sim::TraceSink& sink);
 EhssRunResult run_sampled(const EhssScenario& s, const ehss::FastController& controller, const ControllerModel& model,
-                          const GenericController& generic, TraceSink& sink);
+                          const GenericController& generic, sim::TraceSink& sink);
 EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model, const AnyReference& reference,
-                      TraceSink& sink);
+                      sim::TraceSink& sink);
 
 // ---- What a scenario gives its loop (ehss_runner.cpp) ----
 
@@ -132,8 +132,8 @@ class RunMetrics {
   }
 
  private:
-  TrackingMetrics all_;
-  TrackingMetrics after_2s_;
+  sim::TrackingMetrics all_;
+  sim::TrackingMetrics after_2s_;
 };
 
 // Times `run()` (which returns the SimulationOutcome) and completes `result` from `metrics`.
@@ -150,7 +150,7 @@ void run_into(EhssRunResult& result, const RunMetrics& metrics, Run&& run) {
 // kept, a diverging run stopped. The columns every EHSS row starts with are written here.
 class RowWriter {
  public:
-  RowWriter(const EhssScenario& s, std::vector<std::string> columns, TraceSink& sink,
+  RowWriter(const EhssScenario& s, std::vector<std::string> columns, sim::TraceSink& sink,
             EhssRunResult& result, RunMetrics& metrics)
       : s_(s), sink_(sink), result_(result), metrics_(metrics), columns_(std::move(columns)),
         row_(columns_.size()), command_limit_m_(applied_command_limit_m(s)) {
@@ -189,7 +189,7 @@ class RowWriter {
 
  private:
   const EhssScenario& s_;
-  TraceSink& sink_;
+  sim::TraceSink& sink_;
   EhssRunResult& result_;
   RunMetrics& metrics_;
   std::vector<std::string> columns_;
@@ -206,7 +206,7 @@ template <class Controller>
 class AdaptiveRowWriter {
  public:
   AdaptiveRowWriter(const EhssScenario& s, const Controller& controller, const ControllerModel& model,
-                    const GenericController& generic, TraceSink& sink, EhssRunResult& result,
+                    const GenericController& generic, sim::TraceSink& sink, EhssRunResult& result,
                     RunMetrics& metrics)
       : controller_(controller), model_(model), supply_pressure_pa_(s.plant_parameters.supply_pressure_pa),
         rows_(s, trace_columns(s, ehss_trace_columns()), sink, result, metrics) {
@@ -247,4 +247,4 @@ class AdaptiveRowWriter {
   typename Controller::Output out_;
 };
 
-}  // namespace backstep::sim::runner
+}  // namespace backstep::scenarios::runner

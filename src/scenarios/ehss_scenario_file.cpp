@@ -25,7 +25,7 @@
 
 #include <toml++/toml.h>
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 // Every key with its comment is about 5 KB; a file near this limit is not a scenario.
@@ -350,4 +350,4 @@ void write_ehss_scenario(std::ostream& out, const EhssScenario& scenario) {
   }
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -7,7 +7,7 @@
 
 #include "backstep/scenarios/ehss_simulation.hpp"
 
-namespace backstep::sim::runner {
+namespace backstep::scenarios::runner {
 
 /// Does the scenario run the modular design (the tuning-function controller, design modular)?
 inline bool runs_modular(const EhssScenario& s) {
@@ -19,4 +19,4 @@ inline bool every_sensor(const std::array<bool, 5>& sensors) {
   return std::all_of(sensors.begin(), sensors.end(), [](bool measured) { return measured; });
 }
 
-}  // namespace backstep::sim::runner
+}  // namespace backstep::scenarios::runner

@@ -17,7 +17,7 @@
 #include "backstep/sim/cvode_integrator.hpp"
 #include "ehss_scenario_queries.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 using ehss::ControllerModel;
@@ -133,7 +133,7 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
                    "the oracle (estimates = true) is a baseline of the modular design: set design = modular");
   if (s.simulation.output_step_s > s.simulation.duration_s)
     return problem("simulation.output_step_s", "output step must not exceed the duration");
-  if (!(s.simulation.interval_count() <= SimulationOptions::kMaxIntervals))
+  if (!(s.simulation.interval_count() <= sim::SimulationOptions::kMaxIntervals))
     return problem("simulation.output_step_s", "duration / output step must not exceed 1e15 output intervals");
   if (sampling.sampled() && 1.0 / sampling.sample_rate_hz > s.simulation.duration_s)
     return problem("sampling.sample_rate_hz", "the sample period must not exceed the duration");
@@ -201,7 +201,7 @@ std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenari
 }
 
 std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows) {
-  const SimulationOptions& simulation = scenario.simulation;
+  const sim::SimulationOptions& simulation = scenario.simulation;
   const auto positive_finite = [](double value) { return value > 0.0 && std::isfinite(value); };
   if (!positive_finite(simulation.duration_s) || !positive_finite(simulation.output_step_s)) return std::nullopt;
   // Rows = intervals + 1, computed in double: the count itself may not fit an integer.
@@ -221,4 +221,4 @@ std::vector<std::string> ehss_trace_columns() {
           "theta6_hat", "b2_hat", "b3_hat", "rho2_hat", "rho3_hat", "rho5_hat"};
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

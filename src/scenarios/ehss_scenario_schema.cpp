@@ -14,7 +14,7 @@
 #include <type_traits>
 #include <utility>
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 std::string shortest(double value) {
@@ -303,10 +303,10 @@ void add_sampling(FieldList& f, EhssScenario& s) {
 
 void add_simulation(FieldList& f, EhssScenario& s) {
   using R = EhssRealRule;
-  SimulationOptions& o = s.simulation;
+  sim::SimulationOptions& o = s.simulation;
   f.add("simulation.duration_s", "duration", "simulated time (s)", real(o.duration_s, R::positive));
   f.add("simulation.output_step_s", "output-step", "output grid step (s)", real(o.output_step_s, R::positive));
-  CvodeOptions& c = o.cvode;
+  sim::CvodeOptions& c = o.cvode;
   f.add("simulation.cvode.relative_tolerance", "rtol", "relative tolerance of the integrators",
         real(c.relative_tolerance, R::positive));
   f.add("simulation.cvode.absolute_tolerance", "atol", "absolute tolerance of the integrators (per-unit states)",
@@ -510,4 +510,4 @@ const char* ehss_flag_of_field(std::string_view key) {
   return nullptr;
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -8,9 +8,9 @@
 #include "backstep/scenarios/ehss_closed_loop.hpp"
 #include "ehss_runner.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
-EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
+EhssRunResult run_ehss_simulation(const EhssScenario& s, sim::TraceSink& sink) {
   if (const auto problem = find_ehss_scenario_problem(s))
     throw std::invalid_argument(problem->field + ": " + problem->message);
   const ehss::ControllerModel model(s.controller_nominal, ehss::Scaling{});
@@ -31,4 +31,4 @@ EhssRunResult run_ehss_simulation(const EhssScenario& s, TraceSink& sink) {
   return result;
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

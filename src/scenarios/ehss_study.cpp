@@ -17,7 +17,7 @@
 #include "backstep/sim/metrics.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 namespace {
 
 const char* case_name(EhssCase c) { return c == EhssCase::step ? "step" : "sine"; }
@@ -81,11 +81,11 @@ ehss::PhysicalParameters perturbed(std::mt19937_64& rng, double spread) {
 }
 
 // A sink for runs whose trace is not kept; it stops like a CsvTraceFile on a signal.
-class DiscardTrace final : public TraceSink {
+class DiscardTrace final : public sim::TraceSink {
  public:
   void header(const std::vector<std::string>&) override {}
   void row(const std::vector<double>&) override {
-    if (const int signal_number = stop_signal()) throw StopRequested(signal_number);
+    if (const int signal_number = sim::stop_signal()) throw sim::StopRequested(signal_number);
   }
 };
 
@@ -97,12 +97,12 @@ StudyRunResult execute(const StudyRun& run, const std::filesystem::path& out_dir
       DiscardTrace sink;
       r.result = run_ehss_simulation(run.scenario, sink);
     } else {
-      CsvTraceFile file(out_dir / (run.name + ".csv"));
+      sim::CsvTraceFile file(out_dir / (run.name + ".csv"));
       std::string failure;
       try {
         r.result = run_ehss_simulation(run.scenario, file);
         if (!r.result.outcome.completed) failure = r.result.outcome.failure;
-        else if (const int signal_number = stop_signal()) failure = StopRequested(signal_number).what();
+        else if (const int signal_number = sim::stop_signal()) failure = sim::StopRequested(signal_number).what();
         else file.commit();
       } catch (const std::invalid_argument&) {
         throw;  // a bad scenario: nothing worth keeping
@@ -341,7 +341,7 @@ std::vector<StudyRunResult> run_study_runs(
   const auto started = std::chrono::steady_clock::now();
   auto worker = [&] {
     // After a signal no new run starts; the running ones stop at their next row.
-    for (std::size_t i = next++; i < runs.size() && stop_signal() == 0; i = next++) {
+    for (std::size_t i = next++; i < runs.size() && sim::stop_signal() == 0; i = next++) {
       results[i] = execute(runs[i], out_dir);
       const int finished = ++done;
       const double elapsed =
@@ -383,7 +383,7 @@ void write_summary_csv(const std::vector<StudyRunResult>& results, const std::fi
         << r.run.group << ',' << r.run.name << ',' << (r.ok() ? "ok" : "failed") << ','
         << (r.ok() ? "" : format_number(r.result.outcome.last_output_time)) << ',' << csv_field(r.error) << '\n';
   }
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 void write_summary_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
@@ -406,7 +406,7 @@ void write_summary_markdown(const std::vector<StudyRunResult>& results, const st
         << metric(r, r.result.peak_abs_u_m) << " | " << metric(r, r.result.peak_abs_load_pressure_pa)
         << " | " << r.result.outcome.statistics.steps << " | " << metric(r, r.result.wall_time_s) << " |\n";
   }
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 // "adaptive (robust), 5 kHz, noise": the controller, its design and how it ran.
@@ -444,11 +444,11 @@ void write_robustness_markdown(const std::vector<StudyRunResult>& results,
       return std::string(text);
     };
     out << "| " << key.first << " | " << key.second << " | " << count << " | "
-        << (values.empty() ? "" : number(quantile(values, 0.5))) << " | "
-        << (values.empty() ? "" : number(quantile(values, 0.95))) << " | "
-        << (values.empty() ? "" : number(quantile(values, 1.0))) << " | " << failures[key] << " |\n";
+        << (values.empty() ? "" : number(sim::quantile(values, 0.5))) << " | "
+        << (values.empty() ? "" : number(sim::quantile(values, 0.95))) << " | "
+        << (values.empty() ? "" : number(sim::quantile(values, 1.0))) << " | " << failures[key] << " |\n";
   }
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 std::string number3(double v) {
@@ -485,7 +485,7 @@ void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::f
       const auto found = cells.find(controller);
       if (found == cells.end()) return std::nan("");
       const std::vector<double>& values = sine ? found->second.rms_after_2s : found->second.max_errors;
-      return values.empty() ? std::nan("") : quantile(values, 0.5);
+      return values.empty() ? std::nan("") : sim::quantile(values, 0.5);
     };
     for (const char* controller : {"adaptive", "non-adaptive", "oracle", "pid"}) {
       const auto found = cells.find(controller);
@@ -495,14 +495,14 @@ void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::f
       out << "| " << key.first << " | " << format_number(key.second / 1e3) << " kHz | "
           << (std::string(controller) == "non-adaptive" ? "modular, γ = 0" : std::string(controller) == "adaptive" ? "modular" : controller)
           << " | " << cell.draws << " | " << cell.failures << " | "
-          << (cell.max_errors.empty() ? "" : number3(quantile(cell.max_errors, 0.5))) << " | "
-          << (cell.max_errors.empty() ? "" : number3(quantile(cell.max_errors, 1.0))) << " | "
-          << (cell.rms_after_2s.empty() ? "" : number3(quantile(cell.rms_after_2s, 0.5))) << " | "
+          << (cell.max_errors.empty() ? "" : number3(sim::quantile(cell.max_errors, 0.5))) << " | "
+          << (cell.max_errors.empty() ? "" : number3(sim::quantile(cell.max_errors, 1.0))) << " | "
+          << (cell.rms_after_2s.empty() ? "" : number3(sim::quantile(cell.rms_after_2s, 0.5))) << " | "
           << number3(median / median_of("non-adaptive")) << " | " << number3(median / median_of("oracle")) << " |\n";
     }
   }
   out << "\nRatios compare the medians of max |e| (step) or of RMS e over t ≥ 2 s (sine).\n";
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 void write_sensors_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
@@ -539,7 +539,7 @@ void write_sensors_markdown(const std::vector<StudyRunResult>& results, const st
     out << "\n";
   }
   out << "\nmax |e| (m); for the sine, max |e| / RMS e over t ≥ 2 s (m). Default noise, seed 1, nominal rig.\n";
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 void write_sampled_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
@@ -583,7 +583,7 @@ void write_sampled_markdown(const std::vector<StudyRunResult>& results, const st
     }
     out << '\n';
   }
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
 void write_noise_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path) {
@@ -635,7 +635,7 @@ void write_noise_markdown(const std::vector<StudyRunResult>& results, const std:
       out << '\n';
     }
   }
-  write_file_atomically(path, out.str());
+  sim::write_file_atomically(path, out.str());
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -7,9 +7,9 @@
 #include "backstep/strict_feedback.hpp"
 #include "backstep/tuning_controller.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
-SimulationOutcome run_example_266(double duration_s, TraceSink& sink) {
+sim::SimulationOutcome run_example_266(double duration_s, sim::TraceSink& sink) {
   using Plant = examples::ThesisExample266;
   using Controller = TuningFunctionController<Plant, SineReference>;
   Controller::Gains gains;
@@ -22,8 +22,8 @@ SimulationOutcome run_example_266(double duration_s, TraceSink& sink) {
   auto plant_field = [truth](const Controller::StateVector& x, double u) {
     return strict_feedback_vector_field(Plant{}, truth, x, u);
   };
-  const ClosedLoop loop(controller, plant_field, Controller::ThetaVector::Ones(), Controller::RhoVector{});
-  SimulationOptions options;
+  const sim::ClosedLoop loop(controller, plant_field, Controller::ThetaVector::Ones(), Controller::RhoVector{});
+  sim::SimulationOptions options;
   options.duration_s = duration_s;
   options.output_step_s = 0.01;
   sink.header({"t", "y_r", "x1", "x2", "u", "e", "z1", "z2", "V", "Q", "theta1_hat", "theta2_hat"});
@@ -40,4 +40,4 @@ SimulationOutcome run_example_266(double duration_s, TraceSink& sink) {
                                   Controller::RhoVector{}), options, write_row);
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -14,7 +14,7 @@
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/tuning_controller.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 using EhssGenericController = TuningFunctionController<ehss::ControllerModel, AnyReference>;
 using EhssGains = EhssGenericController::Gains;
@@ -32,7 +32,7 @@ struct EhssPlantField {
 };
 
 template <class Controller>
-using EhssClosedLoop = ClosedLoop<Controller, EhssPlantField>;
+using EhssClosedLoop = sim::ClosedLoop<Controller, EhssPlantField>;
 
 /// Γ = γ diag(Θ_nom²), γ_k = γ ϱ_k,nom²: each estimate adapts relative to its own magnitude.
 inline EhssGains normalized_gains(const std::array<double, 5>& c, double gamma,
@@ -121,4 +121,4 @@ typename EhssClosedLoop<Controller>::Vector initial_state(const EhssClosedLoop<C
   return loop.pack(model.to_model(ehss::PhysicalState::Zero()), nominal.extended_theta(), nominal.rho());
 }
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -7,7 +7,7 @@
 
 #include "backstep/ehss/parameters.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// The adaptive tuning-function controller (γ = 0: non-adaptive backstepping on the nominal
 /// model) or the PID baseline.
@@ -95,4 +95,4 @@ enum class EhssEstimates { identified, truth };
 /// nonlinear damping, and, when sampled, a Kalman filter on the measurements).
 enum class EhssDesign { thesis, robust, modular };
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -11,7 +11,7 @@
 #include "backstep/ehss/parameters.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// A drive's log, SI units, one row per controller sample.
 struct EhssLog {
@@ -65,4 +65,4 @@ EhssIdentification identify_ehss(const EhssScenario& scenario, const EhssLog& lo
 void write_ehss_identification(std::ostream& out, const EhssIdentification& identification,
                                const std::string& log_name);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

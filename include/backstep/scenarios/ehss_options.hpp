@@ -10,7 +10,7 @@
 
 #include "backstep/scenarios/ehss_scenario.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// A front end's value of one scenario field (a Python keyword argument): a number, an
 /// integer, true / false, a text (as the field's flag reads it: "100,100,50,50,50", "on",
@@ -48,4 +48,4 @@ class EhssOptionError : public std::invalid_argument {
 /// find_sample_limit_problem ("max-samples"), find_ehss_scenario_problem (its field's flag).
 EhssScenario ehss_scenario_from_options(const EhssRunOptions& options);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

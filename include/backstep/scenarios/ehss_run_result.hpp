@@ -9,7 +9,7 @@
 #include "backstep/scenarios/ehss_sampling.hpp"
 #include "backstep/sim/simulate.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// A run is stopped as diverged when |e| exceeds this (half the references' amplitude)...
 constexpr double kDivergedTrackingError_m = 0.05;
@@ -40,7 +40,7 @@ struct EhssEstimateSummary {
 
 /// What a run did: how it ended and its metrics over the rows written.
 struct EhssRunResult {
-  SimulationOutcome outcome;  ///< completed, or the failure and when
+  sim::SimulationOutcome outcome;  ///< completed, or the failure and when
   long rows = 0;              ///< rows written (t = 0 included)
   /// The adaptive law ran on generated closed-form code (else the dual-number core, or PID).
   bool generated_law = false;
@@ -70,4 +70,4 @@ std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors
 /// b5_hat (1/rho5_hat).
 std::vector<std::string> ehss_modular_columns();
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -9,7 +9,7 @@
 #include "backstep/ehss/parameters.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// The controller as an ODE (sample_rate_hz = 0, the thesis' setting) or as it runs on a DSP:
 /// sampled at sample_rate_hz on noisy measurements, estimates updated by forward Euler at the
@@ -46,4 +46,4 @@ const std::array<const char*, 5>& ehss_sensor_names();
 /// Every sensor.
 constexpr std::array<bool, 5> kEveryEhssSensor{true, true, true, true, true};
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

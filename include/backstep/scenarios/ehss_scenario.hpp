@@ -13,7 +13,7 @@
 #include "backstep/scenarios/ehss_sampling.hpp"
 #include "backstep/sim/simulate.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// The thesis' references: the prefiltered 0.1 m step or 0.1 sin(t) m.
 enum class EhssCase { step, sine };
@@ -55,7 +55,7 @@ struct EhssScenario {
   /// > 0: linearize the continuous closed loop every this many seconds of the run and report
   /// its modes (EhssRunResult::modes); continuous runs of the adaptive controller only.
   double modes_interval_s = 0.0;
-  SimulationOptions simulation;  ///< duration, output step, CVODE tolerances
+  sim::SimulationOptions simulation;  ///< duration, output step, CVODE tolerances
 
   /// The thesis cases: 0.1 m step (6th-order prefilter, ω = 52.3 rad/s) over 2 s, or
   /// 0.1 sin(t) m over 10 s; rtol 1e-8, atol 1e-10, 1 ms output grid.
@@ -108,4 +108,4 @@ std::optional<std::string> find_sample_limit_problem(const EhssScenario& scenari
 /// find_ehss_scenario_problem.
 std::optional<std::string> find_row_limit_problem(const EhssScenario& scenario, long long max_rows);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

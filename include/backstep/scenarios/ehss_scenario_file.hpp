@@ -12,7 +12,7 @@
 
 #include "backstep/scenarios/ehss_scenario.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// A scenario file that cannot be used. what() reads "file:line:column: key: why" (the key
 /// and position when the problem has one, e.g. "rig.toml:7:11: plant.mass_kg: EHSS parameter
@@ -53,4 +53,4 @@ EhssScenarioFile read_ehss_scenario_file(const std::string& path,
 /// (per-component absolute tolerances, linear solver, stop time).
 void write_ehss_scenario(std::ostream& out, const EhssScenario& scenario);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -17,7 +17,7 @@
 
 #include "backstep/scenarios/ehss_scenario.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// Which finite numbers a real field admits.
 enum class EhssRealRule {
@@ -123,4 +123,4 @@ std::variant<double, std::string> parse_ehss_real(const std::string& text);
 /// digits, nothing else (no base prefix, spaces or fraction).
 bool is_ehss_decimal_integer(const std::string& text);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

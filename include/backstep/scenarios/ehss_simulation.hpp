@@ -7,11 +7,11 @@
 #include "backstep/scenarios/ehss_scenario.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// Runs the scenario, writing the header and one row per output time to `sink`. Throws
 /// std::invalid_argument "field: why" for a bad scenario (before writing anything); a failing simulation
 /// returns with outcome.completed = false, the rows until then written.
-EhssRunResult run_ehss_simulation(const EhssScenario& scenario, TraceSink& sink);
+EhssRunResult run_ehss_simulation(const EhssScenario& scenario, sim::TraceSink& sink);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -10,7 +10,7 @@
 
 #include "backstep/scenarios/ehss_simulation.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 struct StudyRun {
   std::string name;        // file stem of its trace, unique
@@ -98,4 +98,4 @@ void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::f
 /// (and, for the sine, RMS e over t ≥ 2 s).
 void write_sensors_markdown(const std::vector<StudyRunResult>& results, const std::filesystem::path& path);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios

@@ -5,9 +5,9 @@
 #include "backstep/sim/simulate.hpp"
 #include "backstep/sim/trace.hpp"
 
-namespace backstep::sim {
+namespace backstep::scenarios {
 
 /// Columns: t, y_r, x1, x2, u, e, z1, z2, V, Q, theta1_hat, theta2_hat.
-SimulationOutcome run_example_266(double duration_s, TraceSink& sink);
+sim::SimulationOutcome run_example_266(double duration_s, sim::TraceSink& sink);
 
-}  // namespace backstep::sim
+}  // namespace backstep::scenarios
