@@ -371,87 +371,94 @@ int run_rig_study(const StudyCommand& command) {
   return 0;
 }
 
+// Every file the study writes (checked before any run), traces and their partial files too.
+std::vector<std::filesystem::path> study_outputs(const std::filesystem::path& dir, bool robustness,
+                                                 const std::vector<backstep::scenarios::StudyRun>& design_runs,
+                                                 const std::vector<backstep::scenarios::StudyRun>& sampled_runs) {
+  using backstep::sim::CsvTraceFile;
+  std::vector<std::filesystem::path> outputs{dir / "summary.csv", dir / "summary.md", dir / "example266.csv",
+                                             CsvTraceFile::partial_path(dir / "example266.csv"), dir / "sampled.csv",
+                                             dir / "sampled.md", dir / "noise.csv", dir / "noise.md"};
+  if (robustness) outputs.insert(outputs.end(), {dir / "robustness.csv", dir / "robustness.md"});
+  for (const auto* runs : {&design_runs, &sampled_runs})
+    for (const auto& run : *runs)
+      if (run.keep_trace)
+        outputs.insert(outputs.end(), {dir / (run.name + ".csv"), CsvTraceFile::partial_path(dir / (run.name + ".csv"))});
+  return outputs;
+}
+
+// Example (2.66) into example266.csv: "" when it completed, else why (the rows kept as partial).
+std::string run_example_trace(const std::filesystem::path& dir) {
+  using namespace backstep::sim;
+  try {
+    CsvTraceFile example(dir / "example266.csv");
+    std::string failure;
+    try {
+      const SimulationOutcome outcome = backstep::scenarios::run_example_266(20.0, example);
+      failure = outcome.completed ? "" : outcome.failure;
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    return finish_trace(example, failure);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+}
+
+// Stops the study after a signal, its runs in progress kept as partial files.
+void stop_if_interrupted() {
+  if (const int signal_number = backstep::sim::stop_signal()) {
+    std::cerr << "\nehss_sim study: interrupted by " << backstep::sim::signal_name(signal_number)
+              << "; the traces of the runs in progress are kept as partial files\n";
+    die_of_signal(signal_number);
+  }
+}
+
 int run_study(const StudyCommand& command) {
   namespace fs = std::filesystem;
-  using namespace backstep::sim;
   using namespace backstep::scenarios;
   if (command.rig) return run_rig_study(command);
   const fs::path dir(command.out);
-  const auto progress = study_progress;
   const std::vector<StudyRun> design_runs = design_study_runs();
   const std::vector<StudyRun> sampled_runs =
       command.skip_sampled ? std::vector<StudyRun>{} : sampled_study_runs(command.long_study);
-  std::vector<fs::path> outputs{dir / "summary.csv", dir / "summary.md", dir / "example266.csv",
-                                CsvTraceFile::partial_path(dir / "example266.csv"), dir / "sampled.csv",
-                                dir / "sampled.md", dir / "noise.csv", dir / "noise.md"};
-  if (command.draws > 0) outputs.insert(outputs.end(), {dir / "robustness.csv", dir / "robustness.md"});
-  for (const auto* runs : {&design_runs, &sampled_runs})
-    for (const StudyRun& run : *runs)
-      if (run.keep_trace)
-        outputs.insert(outputs.end(), {dir / (run.name + ".csv"), CsvTraceFile::partial_path(dir / (run.name + ".csv"))});
-  if (!prepare_study_folder(dir, outputs)) return kExitBadInput;
+  if (!prepare_study_folder(dir, study_outputs(dir, command.draws > 0, design_runs, sampled_runs))) return kExitBadInput;
   install_signal_handlers();  // before any trace's temporary exists
   int write_failures = 0;
-  auto write = [&write_failures](auto writer, const std::vector<StudyRunResult>& results, const fs::path& path) {
-    try {
-      writer(results, path);
-    } catch (const std::exception& e) {
-      ++write_failures;
-      std::cerr << "\nehss_sim study: error: " << e.what() << "\n";
+  // Runs a part of the study, then writes its tables (a table that cannot be written is counted).
+  auto part = [&](const std::vector<StudyRun>& runs, const std::string& name, auto write_table) {
+    const std::vector<StudyRunResult> results = run_study_runs(runs, dir, command.jobs, study_progress);
+    stop_if_interrupted();
+    for (const auto& [writer, path] : {std::pair{write_summary_csv, dir / (name + ".csv")},
+                                       std::pair{write_table, dir / (name + ".md")}}) {
+      try {
+        writer(results, path);
+      } catch (const std::exception& e) {
+        ++write_failures;
+        std::cerr << "\nehss_sim study: error: " << e.what() << "\n";
+      }
     }
-  };
-  auto interrupted = [] {
-    if (const int signal_number = stop_signal()) {
-      std::cerr << "\nehss_sim study: interrupted by " << signal_name(signal_number)
-                << "; the traces of the runs in progress are kept as partial files\n";
-      die_of_signal(signal_number);
-    }
+    return results;
   };
   std::fprintf(stderr, "ehss_sim study: design runs\n");
-  const std::vector<StudyRunResult> design = run_study_runs(design_runs, dir, command.jobs, progress);
-  interrupted();
-  write(write_summary_csv, design, dir / "summary.csv");
-  write(write_summary_markdown, design, dir / "summary.md");
+  const std::vector<StudyRunResult> design = part(design_runs, "summary", write_summary_markdown);
   std::vector<StudyRunResult> robustness;
   if (command.draws > 0) {
     std::fprintf(stderr, "ehss_sim study: robustness, %d plants within ±20 %% of Table 4.2\n", command.draws);
     const int sampled_draws =
         std::min(command.draws, command.sampled_draws >= 0 ? command.sampled_draws : (command.long_study ? 100 : 20));
-    robustness = run_study_runs(robustness_runs(command.draws, command.seed, 0.2, sampled_draws), dir,
-                                command.jobs, progress);
-    interrupted();
-    write(write_summary_csv, robustness, dir / "robustness.csv");
-    write(write_robustness_markdown, robustness, dir / "robustness.md");
+    robustness = part(robustness_runs(command.draws, command.seed, 0.2, sampled_draws), "robustness",
+                      write_robustness_markdown);
   }
   if (!command.skip_sampled) {
     std::fprintf(stderr, "ehss_sim study: sampled data, rates %s kHz and continuous, noise off and on\n",
                  command.long_study ? "1-100" : "1, 5, 20");
-    const std::vector<StudyRunResult> sampled =
-        run_study_runs(sampled_runs, dir, command.jobs, progress);
-    interrupted();
-    write(write_summary_csv, sampled, dir / "sampled.csv");
-    write(write_sampled_markdown, sampled, dir / "sampled.md");
+    part(sampled_runs, "sampled", write_sampled_markdown);
     std::fprintf(stderr, "ehss_sim study: the robust and modular designs' noise scale at 5 kHz\n");
-    const std::vector<StudyRunResult> noise = run_study_runs(noise_scale_runs(), dir, command.jobs, progress);
-    interrupted();
-    write(write_summary_csv, noise, dir / "noise.csv");
-    write(write_noise_markdown, noise, dir / "noise.md");
+    part(noise_scale_runs(), "noise", write_noise_markdown);
   }
-  std::string example_failure;
-  try {
-    CsvTraceFile example(dir / "example266.csv");
-    std::string failure;
-    try {
-      const SimulationOutcome outcome = run_example_266(20.0, example);
-      failure = outcome.completed ? "" : outcome.failure;
-    } catch (const std::exception& e) {
-      failure = e.what();
-    }
-    example_failure = finish_trace(example, failure);
-  } catch (const std::exception& e) {
-    example_failure = e.what();
-  }
-  interrupted();
+  const std::string example_failure = run_example_trace(dir);
+  stop_if_interrupted();
   if (!example_failure.empty()) std::cerr << "ehss_sim study: example (2.66) failed: " << example_failure << "\n";
 
   int failed = 0;
@@ -490,14 +497,8 @@ void write_modes(const backstep::scenarios::EhssRunResult& result, backstep::sim
                  1e-3 / sampled->sampled_max_stable_period_s, sampled->t);
 }
 
-int run_command_line(int argc, char** argv) {
-  CLI::App app{"Simulate the single-rod electro-hydraulic servo system (thesis ch. 4) under\n"
-               "adaptive backstepping with tuning functions; write the trace as CSV.",
-               "ehss_sim"};
-  app.set_version_flag("--version", std::string("ehss_sim ") + BACKSTEP_VERSION);
-  RunCommand o;
-  std::map<std::string, std::string> field_texts;  // by field key, as given
-  add_field_flags(app, field_texts);
+// The run's own flags beside the scenario fields': limits, outputs, the scenario file.
+void add_run_flags(CLI::App& app, RunCommand& o) {
   app.add_option("--max-rows", o.max_rows, "Refuse a run that would write more rows (~430 bytes each)")
       ->transform(integer_in(1, kMaxRowsLimit))->capture_default_str();
   app.add_option("--max-samples", o.max_samples, "Refuse a sampled run that would take more samples")
@@ -517,8 +518,9 @@ int run_command_line(int argc, char** argv) {
       "--print-scenario", o.print_scenario,
       "Write the scenario (the defaults, then --scenario, then the flags) as a commented TOML file to "
       "stdout instead of running it");
+}
 
-  StudyCommand study;
+CLI::App* add_study_command(CLI::App& app, StudyCommand& study) {
   CLI::App* study_app = app.add_subcommand(
       "study", "Run the design-parameter study (c, γ), the baselines (PID, non-adaptive), the "
                "robustness study and example (2.66); traces, summary.csv/.md in --out");
@@ -542,8 +544,10 @@ int run_command_line(int argc, char** argv) {
   study_app->add_flag("--long", study.long_study,
                       "The long study: sample rates 1, 2, 5, 10, 20, 50, 100 kHz (default 1, 5, 20) and 100 "
                       "sampled robustness draws");
+  return study_app;
+}
 
-  IdentifyCommand identify;
+CLI::App* add_identify_command(CLI::App& app, IdentifyCommand& identify) {
   CLI::App* identify_app = app.add_subcommand(
       "identify", "Identify the rig from a drive's log (CSV: t, u, x_L, P_L, x_v; SI units) with the modular "
                   "design's identifier; write the identified [controller_nominal] of a scenario file, each "
@@ -554,91 +558,109 @@ int run_command_line(int argc, char** argv) {
                            "The nominal model, the identifier's tuning and the sensors' σ (default: the thesis' \"*\" "
                            "model, the default sensor noise)")
       ->check(kText);
+  return identify_app;
+}
 
-  EhssScenario scenario;
-  try {
-    app.parse(argc, argv);
-    if (*study_app) return run_study(study);
-    if (*identify_app) return run_identify(identify);
-    if (o.print_scenario && (!o.out.empty() || !o.modes_out.empty()))
-      throw CLI::ValidationError("--print-scenario", "writes to stdout and runs nothing: drop --out and --modes");
-    const auto given = [&app](const std::string& flag) { return app.count(flag) > 0; };
-    const auto case_text = field_texts.find("reference.case");
-    const std::optional<EhssCase> flag_case =
-        given("--case") ? std::optional<EhssCase>(case_text->second == "step" ? EhssCase::step : EhssCase::sine)
-                        : std::nullopt;
-    // The file sets the defaults, then every flag given explicitly wins.
-    std::optional<backstep::scenarios::EhssScenarioFile> file;
-    if (!o.scenario_path.empty()) {
-      try {
-        file = backstep::scenarios::read_ehss_scenario_file(o.scenario_path, flag_case);
-      } catch (const backstep::scenarios::EhssScenarioFileError& e) {
-        throw CLI::ValidationError("--scenario", e.what());
-      }
-      scenario = file->scenario;
-    } else {
-      scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
+// The scenario of a parsed command line: the defaults of its case, then the file, then every
+// flag given. Throws CLI::ValidationError naming the flag (or the file's place) of a refusal.
+EhssScenario scenario_of(const CLI::App& app, const RunCommand& o, const std::map<std::string, std::string>& texts) {
+  using namespace backstep::scenarios;
+  const auto given = [&app](const std::string& flag) { return app.count(flag) > 0; };
+  const std::optional<EhssCase> flag_case =
+      given("--case") ? std::optional<EhssCase>(texts.at("reference.case") == "step" ? EhssCase::step : EhssCase::sine)
+                      : std::nullopt;
+  std::optional<EhssScenarioFile> file;
+  EhssScenario scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
+  if (!o.scenario_path.empty()) {
+    try {
+      file = read_ehss_scenario_file(o.scenario_path, flag_case);
+    } catch (const EhssScenarioFileError& e) {
+      throw CLI::ValidationError("--scenario", e.what());
     }
-    for (const backstep::scenarios::EhssField& field : backstep::scenarios::ehss_scenario_fields(scenario))
-      if (!field.flag.empty() && given("--" + field.flag)) field.set_text(field_texts.at(field.key));
-    if (!o.modes_out.empty()) scenario.modes_interval_s = backstep::scenarios::kModesInterval_s;
-    if (const auto rows = backstep::scenarios::find_row_limit_problem(scenario, o.max_rows))
-      throw CLI::ValidationError("--max-rows", *rows);
-    if (const auto samples = backstep::scenarios::find_sample_limit_problem(scenario, o.max_samples))
-      throw CLI::ValidationError("--max-samples", *samples);
-    // The library's own refusal, named by the flag that set the field, else by the file.
-    if (const auto problem = backstep::scenarios::find_ehss_scenario_problem(scenario)) {
-      const char* option = backstep::scenarios::ehss_flag_of_field(problem->field);
-      const std::string flag = option != nullptr ? std::string("--") + option : std::string();
-      if (!flag.empty() && given(flag)) throw CLI::ValidationError(flag, problem->message);
-      if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
-      throw CLI::ValidationError(problem->field, problem->message);
-    }
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::string message = e.what();
-    for (char& ch : message)
-      if (ch == '\n') ch = ' ';
-    std::cerr << "ehss_sim: error: " << message << "\n";
-    return kExitBadInput;
+    scenario = file->scenario;
   }
-  if (o.print_scenario) {
-    std::signal(SIGXFSZ, SIG_IGN);  // a file size limit: EFBIG and exit 3, not death by signal
-    backstep::scenarios::write_ehss_scenario(std::cout, scenario);
-    std::cout.flush();
-    if (!std::cout) {
-      std::cerr << "ehss_sim: error: --print-scenario: writing to stdout failed\n";
-      return kExitSimulationFailed;
-    }
-    return 0;
+  for (const EhssField& field : ehss_scenario_fields(scenario))
+    if (!field.flag.empty() && given("--" + field.flag)) field.set_text(texts.at(field.key));
+  if (!o.modes_out.empty()) scenario.modes_interval_s = kModesInterval_s;
+  if (const auto rows = find_row_limit_problem(scenario, o.max_rows)) throw CLI::ValidationError("--max-rows", *rows);
+  if (const auto samples = find_sample_limit_problem(scenario, o.max_samples))
+    throw CLI::ValidationError("--max-samples", *samples);
+  // The library's own refusal, named by the flag that set the field, else by the file.
+  if (const auto problem = find_ehss_scenario_problem(scenario)) {
+    const char* option = ehss_flag_of_field(problem->field);
+    const std::string flag = option != nullptr ? std::string("--") + option : std::string();
+    if (!flag.empty() && given(flag)) throw CLI::ValidationError(flag, problem->message);
+    if (file) throw CLI::ValidationError("--scenario", file->where(problem->field) + ": " + problem->message);
+    throw CLI::ValidationError(problem->field, problem->message);
   }
-  const std::string case_name = scenario.reference_case == EhssCase::step ? "step" : "sine";
-  if (o.out.empty()) o.out = "ehss_" + case_name + ".csv";
+  return scenario;
+}
 
+int print_scenario(const EhssScenario& scenario) {
+  std::signal(SIGXFSZ, SIG_IGN);  // a file size limit: EFBIG and exit 3, not death by signal
+  backstep::scenarios::write_ehss_scenario(std::cout, scenario);
+  std::cout.flush();
+  if (!std::cout) {
+    std::cerr << "ehss_sim: error: --print-scenario: writing to stdout failed\n";
+    return kExitSimulationFailed;
+  }
+  return 0;
+}
+
+// The run's summary on stderr: what ran, its errors, the integrator's work, the estimates.
+void report_run(const EhssScenario& scenario, const backstep::scenarios::EhssRunResult& result,
+                const std::string& out) {
+  using namespace backstep::scenarios;
+  const auto& stats = result.outcome.statistics;
+  const char* design = scenario.design == EhssDesign::robust    ? "robust design"
+                       : scenario.design == EhssDesign::modular ? "modular design"
+                                                                : "thesis design";
+  const std::string controller_label =
+      scenario.controller_kind == EhssControllerKind::pid
+          ? std::string("PID controller")
+          : std::string(design) + (result.generated_law ? " (closed form)" : " (dual-number core)");
+  const bool arkode = scenario.sampling.sampled() && scenario.sampling.integrator == backstep::sim::PieceIntegrator::arkode;
+  std::fprintf(stderr,
+               "ehss_sim: %s case, %s plant, %s: %ld rows -> %s\n"
+               "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
+               "  %s: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
+               scenario.reference_case == EhssCase::step ? "step" : "sine",
+               scenario.plant == EhssPlantKind::real ? "real" : "matched", controller_label.c_str(), result.rows,
+               ehss_sim::printable(out).c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
+               result.peak_abs_u_m, arkode ? "ARKODE" : "CVODE", stats.steps, stats.total_rhs_calls(),
+               stats.jacobian_evaluations, result.wall_time_s);
+  if (result.estimates.empty()) return;
+  std::fputs("  estimates at the end (per unit): value ± σ [the rig's value]\n", stderr);
+  for (const auto& e : result.estimates)
+    std::fprintf(stderr, "    %-6s %+.5e ± %.2e [%+.5e]%s\n", e.name.c_str(), e.value, e.sd, e.truth,
+                 e.at_bound ? " on its bound" : "");
+}
+
+// Runs the scenario into --out (and --modes): the files opened before the run, kept as partial
+// after a failure, a signal's stop re-raised once they are cleaned up.
+int run_scenario(const EhssScenario& scenario, const RunCommand& o) {
+  using backstep::sim::CsvTraceFile;
+  using backstep::sim::stop_signal;
   if (const auto clash = find_output_clash(o.out, o.modes_out, o.scenario_path)) {
     std::cerr << "ehss_sim: error: " << *clash << "\n";
     return kExitBadInput;
   }
   install_signal_handlers();  // before the temporary exists: a signal must never leave it behind
-  std::unique_ptr<backstep::sim::CsvTraceFile> file, modes_file;
+  std::unique_ptr<CsvTraceFile> file, modes_file;
   try {
-    file = std::make_unique<backstep::sim::CsvTraceFile>(o.out);
+    file = std::make_unique<CsvTraceFile>(o.out);
   } catch (const std::exception& e) {
     std::cerr << "ehss_sim: error: --out: " << e.what() << "\n";
     return kExitBadInput;
   }
   if (!o.modes_out.empty()) {
     try {
-      modes_file = std::make_unique<backstep::sim::CsvTraceFile>(o.modes_out);
+      modes_file = std::make_unique<CsvTraceFile>(o.modes_out);
     } catch (const std::exception& e) {
       std::cerr << "ehss_sim: error: --modes: " << e.what() << "\n";
       return kExitBadInput;
     }
   }
-
   backstep::scenarios::EhssRunResult result;
   std::string failure;
   try {
@@ -651,49 +673,63 @@ int run_command_line(int argc, char** argv) {
     failure = e.what();  // the header could not be written
   }
   failure = finish_trace(*file, failure);
-  if (!failure.empty()) {
-    std::cerr << "ehss_sim: " << (backstep::sim::stop_signal() ? "stopped" : "simulation failed") << " after t = "
-              << result.outcome.last_output_time << " s: " << failure << "; " << o.out << " was not touched\n";
-    modes_file.reset();  // its temporary goes before the process dies of the signal
-    if (const int signal_number = backstep::sim::stop_signal()) die_of_signal(signal_number);
-    return kExitSimulationFailed;
-  }
-  if (modes_file) {
+  if (failure.empty() && modes_file) {
     try {
       write_modes(result, *modes_file);
     } catch (const std::exception& e) {
       std::cerr << "ehss_sim: error: --modes: " << e.what() << "\n";
       modes_file.reset();
-      if (const int signal_number = backstep::sim::stop_signal()) die_of_signal(signal_number);
+      if (const int signal_number = stop_signal()) die_of_signal(signal_number);
       return kExitSimulationFailed;
     }
   }
-  const auto& stats = result.outcome.statistics;
-  const char* design = scenario.design == backstep::scenarios::EhssDesign::robust    ? "robust design"
-                       : scenario.design == backstep::scenarios::EhssDesign::modular ? "modular design"
-                                                                               : "thesis design";
-  const std::string controller_label =
-      scenario.controller_kind == backstep::scenarios::EhssControllerKind::pid
-          ? std::string("PID controller")
-          : std::string(design) + (result.generated_law ? " (closed form)" : " (dual-number core)");
-  const bool arkode = scenario.sampling.sampled() &&
-                      scenario.sampling.integrator == backstep::sim::PieceIntegrator::arkode;
-  std::fprintf(stderr,
-               "ehss_sim: %s case, %s plant, %s: %ld rows -> %s\n"
-               "  max|e| = %.3e m, rms e = %.3e m, |e(end)| = %.3e m, peak |u| = %.3e m\n"
-               "  %s: %ld steps, %ld rhs evaluations, %ld Jacobians; wall %.2f s\n",
-               case_name.c_str(), scenario.plant == EhssPlantKind::real ? "real" : "matched",
-               controller_label.c_str(), result.rows,
-               ehss_sim::printable(o.out).c_str(), result.max_abs_error_m, result.rms_error_m, result.final_abs_error_m,
-               result.peak_abs_u_m, arkode ? "ARKODE" : "CVODE", stats.steps, stats.total_rhs_calls(), stats.jacobian_evaluations,
-               result.wall_time_s);
-  if (!result.estimates.empty()) {
-    std::fputs("  estimates at the end (per unit): value ± σ [the rig's value]\n", stderr);
-    for (const auto& e : result.estimates)
-      std::fprintf(stderr, "    %-6s %+.5e ± %.2e [%+.5e]%s\n", e.name.c_str(), e.value, e.sd, e.truth,
-                   e.at_bound ? " on its bound" : "");
+  if (!failure.empty()) {
+    std::cerr << "ehss_sim: " << (stop_signal() ? "stopped" : "simulation failed") << " after t = "
+              << result.outcome.last_output_time << " s: " << failure << "; " << o.out << " was not touched\n";
+    modes_file.reset();  // its temporary goes before the process dies of the signal
+    if (const int signal_number = stop_signal()) die_of_signal(signal_number);
+    return kExitSimulationFailed;
   }
+  report_run(scenario, result, o.out);
   return 0;
+}
+
+int run_command_line(int argc, char** argv) {
+  CLI::App app{"Simulate the single-rod electro-hydraulic servo system (thesis ch. 4) under\n"
+               "adaptive backstepping with tuning functions; write the trace as CSV.",
+               "ehss_sim"};
+  app.set_version_flag("--version", std::string("ehss_sim ") + BACKSTEP_VERSION);
+  RunCommand o;
+  std::map<std::string, std::string> field_texts;  // by field key, as given
+  add_field_flags(app, field_texts);
+  add_run_flags(app, o);
+  StudyCommand study;
+  CLI::App* study_app = add_study_command(app, study);
+  IdentifyCommand identify;
+  CLI::App* identify_app = add_identify_command(app, identify);
+
+  EhssScenario scenario;
+  try {
+    app.parse(argc, argv);
+    if (*study_app) return run_study(study);
+    if (*identify_app) return run_identify(identify);
+    if (o.print_scenario && (!o.out.empty() || !o.modes_out.empty()))
+      throw CLI::ValidationError("--print-scenario", "writes to stdout and runs nothing: drop --out and --modes");
+    scenario = scenario_of(app, o, field_texts);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string message = e.what();
+    for (char& ch : message)
+      if (ch == '\n') ch = ' ';
+    std::cerr << "ehss_sim: error: " << message << "\n";
+    return kExitBadInput;
+  }
+  if (o.print_scenario) return print_scenario(scenario);
+  if (o.out.empty()) o.out = std::string("ehss_") + (scenario.reference_case == EhssCase::step ? "step" : "sine") + ".csv";
+  return run_scenario(scenario, o);
 }
 
 }  // namespace
