@@ -86,24 +86,14 @@ void write_array(std::ostream& os, const char* type, const char* name, const std
   for (std::size_t k = 0; k < values.size(); ++k) os << (k % 4 == 0 ? "\n      " : " ") << values[k] << ",";
   os << (values.empty() ? "0" : "\n      0") << "};\n";
 }
-}  // namespace detail
 
-/// Counts of what emit_header wrote.
-struct EmitStatistics {
-  std::size_t operations = 0;  ///< nodes written as statements
-  std::size_t graph_nodes = 0; ///< nodes in the graph (including those no output needs)
-};
-
-/// Writes the header for `law` derived in `graph`.
-inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const LawExpressions& law,
-                                  const PlantProbes& probes, const HeaderSpec& spec) {
-  const std::size_t size = graph.size();
-  std::vector<int> roots{law.u};
+// Which nodes an output or a guard needs (the rest of the graph is not written).
+inline std::vector<char> needed_nodes(const Graph& graph, const LawExpressions& law) {
+  std::vector<int> stack{law.u};
   for (const auto* outputs : {&law.theta_hat_dot, &law.rho_hat_dot, &law.z})
-    roots.insert(roots.end(), outputs->begin(), outputs->end());
-  for (const Guard& guard : graph.guards()) roots.push_back(guard.node);
-  std::vector<char> needed(size, 0);
-  std::vector<int> stack(roots.begin(), roots.end());
+    stack.insert(stack.end(), outputs->begin(), outputs->end());
+  for (const Guard& guard : graph.guards()) stack.push_back(guard.node);
+  std::vector<char> needed(graph.size(), 0);
   while (!stack.empty()) {
     const int id = stack.back();
     stack.pop_back();
@@ -113,67 +103,80 @@ inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const La
     if (node.a >= 0) stack.push_back(node.a);
     if (node.b >= 0) stack.push_back(node.b);
   }
-  std::vector<std::vector<int>> guards_at(size);
-  for (std::size_t k = 0; k < graph.guards().size(); ++k) guards_at[graph.guards()[k].node].push_back(static_cast<int>(k));
+  return needed;
+}
 
-  std::vector<std::string> names(size);
-  EmitStatistics stats;
-  stats.graph_nodes = size;
+// The right-hand side of node's statement, its operands named by `names`.
+inline void write_operation(std::ostream& body, const Node& node, const std::vector<std::string>& names) {
+  const std::string& a = names[node.a];  // every operation has a first operand
+  switch (node.op) {
+    case Op::add: body << a << " + " << names[node.b]; break;
+    case Op::sub: body << a << " - " << names[node.b]; break;
+    case Op::mul: body << a << " * " << names[node.b]; break;
+    case Op::div: body << a << " / " << names[node.b]; break;
+    case Op::neg: body << "-" << a; break;
+    case Op::unit_sign: body << "std::copysign(1.0, " << a << ")"; break;
+    case Op::outward: body << "(" << a << " >= 0.0 && " << names[node.b] << " > 0.0 ? 1.0 : 0.0)"; break;
+    default:
+      if (is_binary(node.op)) {
+        body << function_name(node.op) << "(" << a << ", " << names[node.b] << ")";
+      } else {
+        body << function_name(node.op) << "(" << a << ")";
+      }
+  }
+}
+
+inline void write_guard(std::ostream& out, const std::string& name, const Guard& guard, std::size_t k) {
+  out << "    if (!(" << name << (guard.strict ? " > " : " >= ") << "0.0)) return " << k + 1 << ";\n";
+}
+
+// The statements of evaluate(): one per needed operation, each guard right after its node
+// (a guard on a constant or an input first of all). `names` receives every needed node's name.
+struct Statements {
+  std::string early, body;
+  std::vector<std::string> names;
+  std::size_t operations = 0;
+};
+
+inline Statements write_statements(const Graph& graph, const std::vector<char>& needed) {
+  Statements out;
+  out.names.resize(graph.size());
+  std::vector<std::vector<int>> guards_at(graph.size());
+  for (std::size_t k = 0; k < graph.guards().size(); ++k) guards_at[graph.guards()[k].node].push_back(static_cast<int>(k));
   std::ostringstream body;
-  auto ref = [&](int id) -> const std::string& { return names[id]; };
-  for (std::size_t id = 0; id < size; ++id) {
+  for (std::size_t id = 0; id < graph.size(); ++id) {
     if (!needed[id]) continue;
     const Node& node = graph.node(static_cast<int>(id));
-    if (node.op == Op::constant) {
-      names[id] = detail::literal(node.constant);
+    if (node.op == Op::constant || node.op == Op::input) {
+      out.names[id] = node.op == Op::constant ? literal(node.constant)
+                                              : graph.input_names()[static_cast<std::size_t>(node.constant)];
       continue;
     }
-    if (node.op == Op::input) {
-      names[id] = graph.input_names()[static_cast<std::size_t>(node.constant)];
-      continue;
-    }
-    names[id] = "t" + std::to_string(stats.operations++);
-    body << "    const double " << names[id] << " = ";
-    switch (node.op) {
-      case Op::add: body << ref(node.a) << " + " << ref(node.b); break;
-      case Op::sub: body << ref(node.a) << " - " << ref(node.b); break;
-      case Op::mul: body << ref(node.a) << " * " << ref(node.b); break;
-      case Op::div: body << ref(node.a) << " / " << ref(node.b); break;
-      case Op::neg: body << "-" << ref(node.a); break;
-      case Op::unit_sign: body << "std::copysign(1.0, " << ref(node.a) << ")"; break;
-      case Op::outward: body << "(" << ref(node.a) << " >= 0.0 && " << ref(node.b) << " > 0.0 ? 1.0 : 0.0)"; break;
-      default:
-        if (is_binary(node.op)) {
-          body << detail::function_name(node.op) << "(" << ref(node.a) << ", " << ref(node.b) << ")";
-        } else {
-          body << detail::function_name(node.op) << "(" << ref(node.a) << ")";
-        }
-    }
+    out.names[id] = "t" + std::to_string(out.operations++);
+    body << "    const double " << out.names[id] << " = ";
+    write_operation(body, node, out.names);
     body << ";\n";
-    for (int k : guards_at[id]) {
-      const Guard& guard = graph.guards()[static_cast<std::size_t>(k)];
-      body << "    if (!(" << names[id] << (guard.strict ? " > " : " >= ") << "0.0)) return " << k + 1 << ";\n";
-    }
+    for (int k : guards_at[id]) write_guard(body, out.names[id], graph.guards()[static_cast<std::size_t>(k)], k);
   }
-  // A guard on a constant or an input is checked before anything else.
+  out.body = body.str();
   std::ostringstream early;
   for (std::size_t k = 0; k < graph.guards().size(); ++k) {
     const Guard& guard = graph.guards()[k];
-    const Node& node = graph.node(guard.node);
-    if (node.op == Op::constant || node.op == Op::input)
-      early << "    if (!(" << names[guard.node] << (guard.strict ? " > " : " >= ") << "0.0)) return " << k + 1 << ";\n";
+    const Op op = graph.node(guard.node).op;
+    if (op == Op::constant || op == Op::input) write_guard(early, out.names[guard.node], guard, k);
   }
+  out.early = early.str();
+  return out;
+}
 
-  std::vector<double> probe_states, probe_values;
-  for (const auto& s : probes.states) probe_states.insert(probe_states.end(), s.begin(), s.end());
-  for (const auto& v : probes.values) probe_values.insert(probe_values.end(), v.begin(), v.end());
-  auto literals = [](const std::vector<double>& values) {
-    std::vector<std::string> out;
-    for (double v : values) out.push_back(detail::literal(v));
-    return out;
-  };
-
-  const int gamma_inputs = law.full_gamma ? law.q * law.q : law.q;
+// The struct's constants: sizes, options, the probes and the guards' descriptions.
+inline void write_struct_head(std::ostream& os, const Graph& graph, const LawExpressions& law, const PlantProbes& probes,
+                              const HeaderSpec& spec, std::size_t operations) {
+  std::vector<std::string> probe_states, probe_values;
+  for (const auto& s : probes.states)
+    for (double v : s) probe_states.push_back(literal(v));
+  for (const auto& values : probes.values)
+    for (double v : values) probe_values.push_back(literal(v));
   auto flag = [](bool value) { return value ? "true" : "false"; };
   const char* options = law.damping && law.projection ? " with nonlinear damping and projection"
                         : law.damping                 ? " with nonlinear damping"
@@ -182,7 +185,7 @@ inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const La
   os << "// Generated by backstep_codegen from the plant description " << spec.plant_name << ": the\n"
      << "// tuning-function law of backstep::TuningFunctionController in closed form"
      << (law.adaptation ? "" : ", without adaptation (Gamma = 0, gamma = 0: the modular design's law)") << options
-     << ". Do not edit;\n// regenerate it. " << stats.operations << " operations.\n"
+     << ". Do not edit;\n// regenerate it. " << operations << " operations.\n"
      << "#pragma once\n\n#include <cmath>\n#include <limits>\n\n"
      << "namespace " << spec.namespace_name << " {\n\n"
      << "struct " << spec.struct_name << " {\n"
@@ -192,25 +195,30 @@ inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const La
      << "  static constexpr int r = " << law.r << ";\n"
      << "  /// Gamma is the full symmetric q x q matrix (Gamma[j*q+l]) or its diagonal (Gamma[j]).\n"
      << "  static constexpr bool kFullGamma = " << flag(law.full_gamma) << ";\n"
-     << "  static constexpr int kGammaInputs = " << gamma_inputs << ";\n"
+     << "  static constexpr int kGammaInputs = " << (law.full_gamma ? law.q * law.q : law.q) << ";\n"
      << "  /// false: Gamma = 0 and gamma = 0 are built in (the inputs Gamma, gamma are not read).\n"
      << "  static constexpr bool kAdaptation = " << flag(law.adaptation) << ";\n"
      << "  /// Nonlinear damping (kappa_w, kappa_theta, kappa_x are read).\n"
      << "  static constexpr bool kDamping = " << flag(law.damping) << ";\n"
      << "  /// Projection onto box bounds (theta_min, theta_max, rho_min, rho_max are read).\n"
      << "  static constexpr bool kProjection = " << flag(law.projection) << ";\n"
-     << "  static constexpr long kOperations = " << stats.operations << ";\n"
+     << "  static constexpr long kOperations = " << operations << ";\n"
      << "  static constexpr int kGuards = " << graph.guards().size() << ";\n"
      << "  /// beta_i, phi_i of the plant this law was generated for, at kProbes states.\n"
      << "  static constexpr int kProbes = " << probes.states.size() << ";\n";
-  detail::write_array(os, "double", "kProbeStates", literals(probe_states));
-  detail::write_array(os, "double", "kProbeValues", literals(probe_values));
+  write_array(os, "double", "kProbeStates", probe_states);
+  write_array(os, "double", "kProbeValues", probe_values);
   os << "\n  /// What guard k (1-based, as evaluate returns it) asserts.\n"
      << "  static const char* guard_description(int k) noexcept {\n"
      << "    switch (k) {\n";
   for (std::size_t k = 0; k < graph.guards().size(); ++k)
-    os << "      case " << k + 1 << ": return \"" << detail::escape(graph.guards()[k].description) << "\";\n";
+    os << "      case " << k + 1 << ": return \"" << escape(graph.guards()[k].description) << "\";\n";
   os << "      default: return \"no guard\";\n    }\n  }\n\n";
+}
+
+// evaluate(): the short form for a law without options' inputs, then the full one.
+inline void write_evaluate(std::ostream& os, const LawExpressions& law, const Statements& statements,
+                           const HeaderSpec& spec) {
   if (!law.damping && !law.projection)
     os << "  /// evaluate() without the options' inputs, which this law does not read.\n"
        << "  static int evaluate(const double* x, const double* theta_hat, const double* rho_hat,\n"
@@ -236,13 +244,29 @@ inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const La
      << "    (void)x; (void)theta_hat; (void)rho_hat; (void)yr; (void)c; (void)Gamma; (void)gamma;\n"
      << "    (void)kappa_w; (void)kappa_theta; (void)kappa_x; (void)theta_min; (void)theta_max;\n"
      << "    (void)rho_min; (void)rho_max; (void)theta_hat_dot; (void)rho_hat_dot;\n"
-     << early.str() << body.str();
+     << statements.early << statements.body;
+  const auto& names = statements.names;
   os << "    *u = " << names[law.u] << ";\n";
   for (int j = 0; j < law.q; ++j) os << "    theta_hat_dot[" << j << "] = " << names[law.theta_hat_dot[j]] << ";\n";
   for (int k = 0; k < law.r; ++k) os << "    rho_hat_dot[" << k << "] = " << names[law.rho_hat_dot[k]] << ";\n";
   for (int i = 0; i < law.n; ++i) os << "    z[" << i << "] = " << names[law.z[i]] << ";\n";
   os << "    return 0;\n  }\n};\n\n}  // namespace " << spec.namespace_name << "\n";
-  return stats;
+}
+}  // namespace detail
+
+/// Counts of what emit_header wrote.
+struct EmitStatistics {
+  std::size_t operations = 0;  ///< nodes written as statements
+  std::size_t graph_nodes = 0; ///< nodes in the graph (including those no output needs)
+};
+
+/// Writes the header for `law` derived in `graph`.
+inline EmitStatistics emit_header(std::ostream& os, const Graph& graph, const LawExpressions& law,
+                                  const PlantProbes& probes, const HeaderSpec& spec) {
+  const detail::Statements statements = detail::write_statements(graph, detail::needed_nodes(graph, law));
+  detail::write_struct_head(os, graph, law, probes, spec, statements.operations);
+  detail::write_evaluate(os, law, statements, spec);
+  return EmitStatistics{statements.operations, graph.size()};
 }
 
 }  // namespace backstep::codegen

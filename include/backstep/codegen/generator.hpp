@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <iterator>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -71,6 +72,101 @@ GeneratedHeader generate_header(const Plant& plant, const LawOptions& options, c
   return out;
 }
 
+namespace detail {
+
+/// What a generator's command line asks for.
+struct GeneratorCommand {
+  std::string output, namespace_name, struct_name;
+  LawOptions options;
+  bool check = false;
+};
+
+// "x0,x1,...": n finite numbers, or why not.
+inline std::optional<std::string> parse_trace_state(const std::string& text, int n, std::vector<double>& state) {
+  std::stringstream list(text);
+  std::string item;
+  while (std::getline(list, item, ',')) {
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != item.size() || !std::isfinite(v)) return "--trace-state: '" + item + "' is not a finite number";
+    state.push_back(v);
+  }
+  if (state.size() != static_cast<std::size_t>(n))
+    return "--trace-state needs " + std::to_string(n) + " numbers (the plant's n)";
+  return std::nullopt;
+}
+
+// The command of argv, or the problem with it.
+inline std::optional<std::string> parse_generator_command(int argc, char** argv, int n, GeneratorCommand& command) {
+  for (int k = 1; k < argc; ++k) {
+    const std::string arg = argv[k];
+    std::string text;
+    auto value = [&](std::string& into) {
+      if (k + 1 >= argc) return false;
+      into = argv[++k];
+      return true;
+    };
+    if (arg == "--output") {
+      if (!value(command.output)) return std::string("--output needs a file name");
+    } else if (arg == "--namespace") {
+      if (!value(command.namespace_name)) return std::string("--namespace needs a name");
+    } else if (arg == "--name") {
+      if (!value(command.struct_name)) return std::string("--name needs a name");
+    } else if (arg == "--gamma") {
+      if (!value(text) || (text != "diagonal" && text != "full")) return std::string("--gamma takes diagonal or full");
+      command.options.full_gamma = text == "full";
+    } else if (arg == "--trace-state") {
+      if (!value(text)) return std::string("--trace-state needs n comma-separated numbers");
+      if (auto problem = parse_trace_state(text, n, command.options.trace_state)) return problem;
+    } else if (arg == "--damping") {
+      command.options.damping = true;
+    } else if (arg == "--projection") {
+      command.options.projection = true;
+    } else if (arg == "--no-adaptation") {
+      command.options.adaptation = false;
+    } else if (arg == "--check") {
+      command.check = true;
+    } else {
+      return "unknown argument '" + arg + "'";
+    }
+  }
+  if (command.output.empty() || command.namespace_name.empty() || command.struct_name.empty())
+    return std::string("--output, --namespace and --name are required");
+  return std::nullopt;
+}
+
+// Writes `text` to `path` when its content differs (or, checking, compares them): the exit
+// status of generator_main.
+inline int write_or_check(const std::string& program, const std::string& path, const std::string& text, bool check,
+                          const char* plant_name) {
+  std::string existing;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (in) existing.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (existing == text) return 0;
+  if (check) {
+    std::cerr << program << ": " << path << " differs from the law generated from " << plant_name
+              << " (regenerate it)\n";
+    return 1;
+  }
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+  out.close();
+  if (!out) {
+    std::cerr << program << ": cannot write " << path << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace detail
+
 /// Command line of a generator program for one plant class:
 ///     <program> --output FILE --namespace NS --name STRUCT [--gamma diagonal|full]
 ///               [--damping] [--projection] [--no-adaptation] [--trace-state x0,x1,...] [--check]
@@ -80,99 +176,28 @@ GeneratedHeader generate_header(const Plant& plant, const LawOptions& options, c
 /// the derivation failed. `plant_name` is the class's name, for the header's comment.
 template <class Plant>
 int generator_main(int argc, char** argv, const Plant& plant, const char* plant_name) {
-  const char* program = argc > 0 ? argv[0] : "backstep_codegen";
-  auto usage = [&](const std::string& problem) {
-    std::cerr << program << ": " << problem << "\nusage: " << program
+  const std::string program = argc > 0 ? argv[0] : "backstep_codegen";
+  detail::GeneratorCommand command;
+  if (const auto problem = detail::parse_generator_command(argc, argv, Plant::n, command)) {
+    std::cerr << program << ": " << *problem << "\nusage: " << program
               << " --output FILE --namespace NS --name STRUCT [--gamma diagonal|full]"
                  " [--damping] [--projection] [--no-adaptation] [--trace-state x0,x1,...] [--check]\n";
     return 2;
-  };
-  std::string output, namespace_name, struct_name;
-  LawOptions options;
-  bool check = false;
-  for (int k = 1; k < argc; ++k) {
-    const std::string arg = argv[k];
-    auto value = [&](std::string& into) {
-      if (k + 1 >= argc) return false;
-      into = argv[++k];
-      return true;
-    };
-    std::string text;
-    if (arg == "--output") {
-      if (!value(output)) return usage("--output needs a file name");
-    } else if (arg == "--namespace") {
-      if (!value(namespace_name)) return usage("--namespace needs a name");
-    } else if (arg == "--name") {
-      if (!value(struct_name)) return usage("--name needs a name");
-    } else if (arg == "--gamma") {
-      if (!value(text) || (text != "diagonal" && text != "full"))
-        return usage("--gamma takes diagonal or full");
-      options.full_gamma = text == "full";
-    } else if (arg == "--trace-state") {
-      if (!value(text)) return usage("--trace-state needs n comma-separated numbers");
-      std::stringstream list(text);
-      std::string item;
-      while (std::getline(list, item, ',')) {
-        std::size_t used = 0;
-        double v = 0.0;
-        try {
-          v = std::stod(item, &used);
-        } catch (const std::exception&) {
-          used = 0;
-        }
-        if (used != item.size() || !std::isfinite(v))
-          return usage("--trace-state: '" + item + "' is not a finite number");
-        options.trace_state.push_back(v);
-      }
-      if (options.trace_state.size() != static_cast<std::size_t>(Plant::n))
-        return usage("--trace-state needs " + std::to_string(Plant::n) + " numbers (the plant's n)");
-    } else if (arg == "--damping") {
-      options.damping = true;
-    } else if (arg == "--projection") {
-      options.projection = true;
-    } else if (arg == "--no-adaptation") {
-      options.adaptation = false;
-    } else if (arg == "--check") {
-      check = true;
-    } else {
-      return usage("unknown argument '" + arg + "'");
-    }
   }
-  if (output.empty() || namespace_name.empty() || struct_name.empty())
-    return usage("--output, --namespace and --name are required");
-
   GeneratedHeader header;
   try {
-    header = generate_header(plant, options, HeaderSpec{namespace_name, struct_name, plant_name});
+    header = generate_header(plant, command.options,
+                             HeaderSpec{command.namespace_name, command.struct_name, plant_name});
   } catch (const std::exception& e) {
     std::cerr << program << ": deriving the law of " << plant_name << " failed: " << e.what() << "\n";
     return 2;
   }
-  std::string existing;
-  {
-    std::ifstream in(output, std::ios::binary);
-    if (in) existing.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  if (check) {
-    if (existing != header.text) {
-      std::cerr << program << ": " << output << " differs from the law generated from " << plant_name
-                << " (regenerate it)\n";
-      return 1;
-    }
-    return 0;
-  }
-  if (existing != header.text) {
-    std::ofstream out(output, std::ios::binary | std::ios::trunc);
-    out << header.text;
-    out.close();
-    if (!out) {
-      std::cerr << program << ": cannot write " << output << "\n";
-      return 1;
-    }
-  }
+  if (const int status = detail::write_or_check(program, command.output, header.text, command.check, plant_name))
+    return status;
+  if (command.check) return 0;
   std::cerr << program << ": " << plant_name << ": " << header.stats.operations << " operations ("
             << header.stats.graph_nodes << " graph nodes), derived in " << header.derive_seconds
-            << " s -> " << output << "\n";
+            << " s -> " << command.output << "\n";
   return 0;
 }
 
