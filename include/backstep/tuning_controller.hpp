@@ -436,24 +436,17 @@ class TuningFunctionController {
     return compose_with_derivatives<n>(yr.data(), t);
   }
 
+  // Level K-1's results, evaluated on duals, widened to level K's variables: z_k, τ_{K-1},
+  // the z ∂α/∂Θ̂ sums and ϱ̂ rates into `out`; a = α_{K-1} and its partials into `work`.
   template <int K, class S>
-  BACKSTEP_NOINLINE void finish_level(const Variables<double>& values, LevelWork<K, S>& work,
-                                      Recursion<S, K>& out) const {
+  void take_level_below(LevelWork<K, S>& work, Recursion<S, K>& out) const {
     using R = typename LevelWork<K, S>::R;
     const Recursion<R, K - 1>& inner = work.inner;
     constexpr int i = K - 1;
-    constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
-    constexpr int NA = Structure::alpha_variable_count(kPrevious);
-    static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
+    constexpr int NA = Structure::alpha_variable_count(K - 1);
     using RS = typename R::Scalar;
     static constexpr auto widening = widening_map<K>();
     auto widen = [](const RS& restricted, S& wide) { scatter(restricted, widening, wide); };
-
-    // v at S: the variables α_K depends on, seeded as the level above differentiates them.
-    Variables<S>& v = work.v;
-    seed_restricted(values, alpha_slots(K), v);
-
-    // --- a = α_{K-1} and its gradient, from level K-1 evaluated on duals -------------------
     if constexpr (K >= 2) {
       for (int k = 0; k < K - 1; ++k) widen(inner.z[k].v, out.z[k]);
       for (int j = 0; j < q; ++j) {
@@ -467,10 +460,23 @@ class TuningFunctionController {
       }
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
-    const S& a = work.a;
-    std::array<S, NA>& a_partials = work.a_partials;
     widen(inner.alpha.v, work.a);
-    for (int j = 0; j < NA; ++j) widen_partial<K>(inner.alpha, j, a_partials[j]);
+    for (int j = 0; j < NA; ++j) widen_partial<K>(inner.alpha, j, work.a_partials[j]);
+  }
+
+  template <int K, class S>
+  BACKSTEP_NOINLINE void finish_level(const Variables<double>& values, LevelWork<K, S>& work,
+                                      Recursion<S, K>& out) const {
+    constexpr int i = K - 1;
+    constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
+    static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
+
+    // v at S: the variables α_K depends on, seeded as the level above differentiates them.
+    Variables<S>& v = work.v;
+    seed_restricted(values, alpha_slots(K), v);
+    take_level_below<K>(work, out);
+    const S& a = work.a;
+    const auto& a_partials = work.a_partials;
     auto partial = [&a_partials](int m) -> const S& { return a_partials[slot[m]]; };
 
     // --- plant functions at S ---------------------------------------------------------------
@@ -515,7 +521,22 @@ class TuningFunctionController {
           [&](int j) -> const S& { return out.z_dalpha_dtheta[j]; }, w);
     }
 
-    // α_K = ᾱ_K / β_K, or ϱ̂_K ᾱ_K / β_K with dϱ̂_K/dt = -γ_K s_K ᾱ_K z_K for unknown b_K
+    divide_by_beta<K>(v, x, alpha_bar, z, out);
+
+    // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
+    if constexpr (K >= 2) {
+      for (int j = 0; j < q; ++j)
+        if (z_dalpha_active<K>(j))
+          add_or_start_product(out.z_dalpha_dtheta[j], z_dalpha_active<K - 1>(j), z,
+                               partial(Structure::theta_offset + j));
+    }
+  }
+
+  // α_K = ᾱ_K / β_K, or ϱ̂_K ᾱ_K / β_K with dϱ̂_K/dt = -γ_K s_K ᾱ_K z_K (projected) for unknown b_K.
+  template <int K, class S>
+  void divide_by_beta(const Variables<S>& v, const std::array<S, n>& x, const S& alpha_bar, const S& z,
+                      Recursion<S, K>& out) const {
+    constexpr int i = K - 1;
     const S beta = plant_.beta(i, x);
     if constexpr (Structure::is_unknown(i)) {
       constexpr int k = Structure::rho_index(i);
@@ -533,14 +554,6 @@ class TuningFunctionController {
       }
     } else {
       detail::assign_quotient(out.alpha, alpha_bar, beta);
-    }
-
-    // Σ_{k=2}^{K} z_k ∂α_{k-1}/∂Θ̂, for the levels above
-    if constexpr (K >= 2) {
-      for (int j = 0; j < q; ++j)
-        if (z_dalpha_active<K>(j))
-          add_or_start_product(out.z_dalpha_dtheta[j], z_dalpha_active<K - 1>(j), z,
-                               partial(Structure::theta_offset + j));
     }
   }
 

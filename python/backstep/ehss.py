@@ -21,6 +21,7 @@ from ._errors import InvalidArgument, SimulationError
 __all__ = [
     "SimulationResult",
     "simulate",
+    "scenario_toml",
     "study",
     "robustness",
     "robustness_draw",
@@ -125,6 +126,32 @@ def _field_value(field: Dict[str, Any], value):
     raise InvalidArgument(name, f"{name}: must be names or a comma-separated text, got {value!r}")
 
 
+def _converted_fields(function: str, case, fields: Dict[str, Any]):
+    """The (keyword, value) pairs of a call, each converted by its field's kind."""
+    converted = []
+    for keyword, value in [("case", case)] + list(fields.items()):
+        field = _FIELDS.get(keyword)
+        if field is None:
+            raise InvalidArgument(keyword, f"{keyword}: is not an argument of {function} (the fields: "
+                                           f"{', '.join(_FIELDS)})")
+        if value is None and keyword in _NONE_IS_DEFAULT:
+            continue
+        converted.append((keyword, _field_value(field, value)))
+    return converted
+
+
+def scenario_toml(case: str = "step", **fields) -> str:
+    """The scenario of these fields (the keywords of ``simulate``) as the commented scenario file
+    ``ehss_sim --print-scenario`` writes: save it and run it with ``ehss_sim --scenario FILE``.
+    Raises InvalidArgument naming the argument where ``simulate`` would."""
+    options = _core.RunOptions()
+    options.fields = _converted_fields("scenario_toml", case, fields)
+    try:
+        return _core.scenario_toml(options)
+    except _core.OptionError as error:
+        raise _option_error(error) from None
+
+
 def _fields_doc() -> str:
     lines = []
     for keyword, field in _FIELDS.items():
@@ -198,17 +225,7 @@ def simulate(
     SimulationError with the simulated time and the reason where it exits 3.
     """
     options = _core.RunOptions()
-    given = [("case", case)] + list(fields.items())
-    converted = []
-    for keyword, value in given:
-        field = _FIELDS.get(keyword)
-        if field is None:
-            raise InvalidArgument(keyword, f"{keyword}: is not an argument of simulate (the keywords: "
-                                           f"{', '.join(_FIELDS)}, max_rows, max_samples, modes, as_frame)")
-        if value is None and keyword in _NONE_IS_DEFAULT:
-            continue
-        converted.append((keyword, _field_value(field, value)))
-    options.fields = converted
+    options.fields = _converted_fields("simulate", case, fields)
     options.max_rows = _integer("max_rows", max_rows, 1, _MAX_ROWS_LIMIT)
     options.max_samples = _integer("max_samples", max_samples, 1, _MAX_SAMPLES_LIMIT)
     if not isinstance(modes, (bool, np.bool_)):

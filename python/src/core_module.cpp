@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -21,6 +22,7 @@
 
 #include "backstep/ehss/parameters.hpp"
 #include "backstep/scenarios/ehss_options.hpp"
+#include "backstep/scenarios/ehss_scenario_file.hpp"
 #include "backstep/scenarios/ehss_scenario_schema.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/scenarios/ehss_study.hpp"
@@ -155,8 +157,10 @@ py::list scenario_fields() {
     struct Kind {
       py::dict& d;
       void operator()(const EhssRealValue& r) const {
+        static const char* const rules[] = {"any", "positive", "non_negative", "at_least_one", "fraction"};
         d["kind"] = r.is_array ? "reals" : "real";
         d["size"] = r.size;
+        d["rule"] = rules[static_cast<int>(r.rule)];
       }
       void operator()(const EhssIntegerValue& i) const {
         d["kind"] = "integer";
@@ -323,6 +327,14 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("max_rows", &EhssRunOptions::max_rows)
       .def_readwrite("max_samples", &EhssRunOptions::max_samples)
       .def_readwrite("modes", &EhssRunOptions::modes);
+  m.def(
+      "scenario_toml",
+      [](const EhssRunOptions& options) {
+        std::ostringstream text;
+        write_ehss_scenario(text, ehss_scenario_from_options(options));
+        return text.str();
+      },
+      py::arg("options"), "The scenario of these options as the commented TOML file ehss_sim --print-scenario writes");
   m.def("scenario_fields", &scenario_fields,
         "The scenario fields a keyword sets (the schema's): keyword, key, kind, help, defaults, ranges");
 
