@@ -542,6 +542,35 @@ TEST(EhssModularDesign, ContinuousRunIsRefusedNamingTheDesign) {
 
 // ---- the rig as a drive has it: sensors x_L, P_L, x_v ----
 
+TEST(EhssDriveSensors, ThePressureSensorsResolutionQuantizesWhatTheControllerReads) {
+  const double resolution_pa = 5e3;
+  EhssScenario s = modular_on_drive_sensors(EhssCase::sine, 5e3, true);
+  s.simulation.duration_s = 0.2;
+  s.sampling.pressure_resolution_pa = resolution_pa;
+  MemoryTrace trace;
+  const EhssRunResult r = run_ehss_simulation(s, trace);
+  ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  const std::size_t measured = trace.column("P_L_meas");
+  int distinct_levels = 0;
+  double last = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& row : trace.rows()) {
+    const double steps = row[measured] / resolution_pa;
+    EXPECT_NEAR(steps, std::round(steps), 1e-6) << row[measured];  // on the ADC's grid
+    if (row[measured] != last) ++distinct_levels, last = row[measured];
+  }
+  EXPECT_GT(distinct_levels, 2);  // the noise moves the reading across several counts
+  // Without a resolution the readings are not on that grid.
+  s.sampling.pressure_resolution_pa = 0.0;
+  MemoryTrace exact;
+  ASSERT_TRUE(run_ehss_simulation(s, exact).outcome.completed);
+  int off_grid = 0;
+  for (const auto& row : exact.rows()) {
+    const double steps = row[measured] / resolution_pa;
+    off_grid += std::abs(steps - std::round(steps)) > 1e-3 ? 1 : 0;
+  }
+  EXPECT_GT(off_grid, 10);
+}
+
 TEST(EhssDriveSensors, ModularStepMeetsItsGoalWithoutVelocitySensors) {
   MemoryTrace trace;
   const EhssScenario s = modular_on_drive_sensors(EhssCase::step, 5e3, true);

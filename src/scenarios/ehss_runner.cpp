@@ -39,13 +39,20 @@ void check_divergence(double t, double error_m, double load_pressure_pa, double 
   throw std::runtime_error(message.str());
 }
 
+ControllerModel::State sensor_quanta(const EhssScenario& s, const ControllerModel& model) {
+  ehss::PhysicalState resolution = ehss::PhysicalState::Zero();
+  resolution(0) = s.sampling.position_resolution_m;
+  resolution(2) = s.sampling.pressure_resolution_pa;
+  return model.to_model(resolution).cwiseAbs();
+}
+
 sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const ControllerModel& model) {
   sim::MeasurementModel<5>::Options options;
   if (s.sampling.noise)
     options.noise_sd = model.to_model(s.sampling.noise_scale * default_sensor_noise(model.nominal())).cwiseAbs();
   for (int i = 0; i < 5; ++i) options.noise_sd(i) *= s.sampling.noise_channel_scale[i];
   options.measured = s.sampling.sensors;
-  options.quantum(0) = model.position_to_model(s.sampling.position_resolution_m);
+  options.quantum = sensor_quanta(s, model);
   options.seed = s.sampling.seed;
   return sim::MeasurementModel<5>(options);
 }
@@ -126,7 +133,7 @@ sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario&
   options.measurement_sd = model.to_model(sigma).cwiseAbs();
   options.initial_sd = options.measurement_sd;
   options.measured = s.sampling.sensors;
-  options.quantum(0) = model.position_to_model(s.sampling.position_resolution_m);
+  options.quantum = sensor_quanta(s, model);
   const EhssRobustTuning& tuning = s.robust;
   for (int i = 0; i < 5; ++i) options.process_noise_intensity(i) = tuning.process_noise[i];
   // The model's β is real below P_s: keep the pressure estimate within ±95 % of the nominal P_s.

@@ -57,6 +57,8 @@ double loop_command_limit_m(const EhssScenario& s);
 double applied_command_limit_m(const EhssScenario& s);
 /// Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
 void check_divergence(double t, double error_m, double load_pressure_pa, double supply_pressure_pa);
+/// The resolution of each sensor (0: none), in the controller's per-unit coordinates.
+ControllerModel::State sensor_quanta(const EhssScenario& s, const ControllerModel& model);
 /// The sensors of a sampled run, in the controller's per-unit coordinates.
 sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const ControllerModel& model);
 sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const ControllerModel& model);

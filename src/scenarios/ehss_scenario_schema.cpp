@@ -295,6 +295,9 @@ void add_sampling(FieldList& f, EhssScenario& s) {
   f.add("sampling.position_resolution_m", "position-resolution",
         "resolution of the position sensor, an encoder's count (m; 0 = none)",
         real(p.position_resolution_m, R::non_negative));
+  f.add("sampling.pressure_resolution_pa", "pressure-resolution",
+        "resolution of the load pressure sensor, its ADC's count (Pa; 0 = none)",
+        real(p.pressure_resolution_pa, R::non_negative));
   f.add("sampling.integrator", "integrator",
         "what integrates the rig between samples: arkode (ARKODE's one-step explicit Runge-Kutta method) or "
         "cvode (CVODE's BDF, restarted at every sample); tolerances: simulation.cvode",

@@ -31,6 +31,8 @@ struct EhssSampling {
   /// Resolution of the position sensor (m; an encoder's count), 0 = none. Applied with or
   /// without noise.
   double position_resolution_m = 1e-6;
+  /// Resolution of the load pressure sensor (Pa; its ADC's count), 0 = none.
+  double pressure_resolution_pa = 0.0;
   /// What integrates the rig between samples: ARKODE's explicit Runge–Kutta method, or CVODE's
   /// BDF (continuous runs always use CVODE). The tolerances are simulation.cvode's either way.
   sim::PieceIntegrator integrator = sim::PieceIntegrator::arkode;
