@@ -4,12 +4,14 @@
 set(backstep_ehss_runner_sources
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_simulation.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_schema.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_fields.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_rules.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_runner.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_adaptive.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_pid.cpp)
 set(backstep_ehss_runner_sources ${backstep_ehss_runner_sources} PARENT_SCOPE)
 add_library(backstep_ehss_simulation STATIC ${backstep_ehss_runner_sources} scenarios/ehss_study.cpp
+  scenarios/ehss_study_tables.cpp
   scenarios/example_266.cpp scenarios/ehss_options.cpp scenarios/ehss_identification.cpp)
 add_library(backstep::ehss_simulation ALIAS backstep_ehss_simulation)
 # Position-independent whether or not this build has the Python module, which links it into a
