@@ -1,19 +1,14 @@
 #include "backstep/scenarios/ehss_options.hpp"
 
 #include <cfloat>
-#include <charconv>
 #include <cmath>
 #include <string>
 
+#include "backstep/argument_checks.hpp"
 #include "backstep/scenarios/ehss_scenario_schema.hpp"
 
 namespace backstep::scenarios {
 namespace {
-
-std::string text_of(double value) {
-  char text[32];
-  return std::string(text, std::to_chars(text, text + sizeof text, value).ptr);
-}
 
 const char* kind_of(const EhssFieldInput& input) {
   static const char* const kinds[] = {"true or false", "an integer", "a number", "a text", "numbers", "names"};
@@ -23,7 +18,7 @@ const char* kind_of(const EhssFieldInput& input) {
 // A number as a decimal text could give it without strtod's ERANGE: no subnormal.
 double checked(const std::string& flag, double value) {
   if (value != 0.0 && std::abs(value) < DBL_MIN)
-    throw EhssOptionError(flag, "is out of range, got " + text_of(value) + " (beyond what a double holds)");
+    throw EhssOptionError(flag, "is out of range, got " + checks::text_of(value) + " (beyond what a double holds)");
   return value;
 }
 
