@@ -305,7 +305,7 @@ class TuningFunctionController {
 
   // ∂α_{K-1}/∂v (α_{K-1}'s j-th variable) at level K's scalar S.
   template <int K, class R, class S>
-  BACKSTEP_NOINLINE static void widen_partial(const R& alpha, int j, S& out) {
+  static void widen_partial(const R& alpha, int j, S& out) {
     if (!alpha.has_derivative(j)) {
       out = S(0.0);
       return;
@@ -412,6 +412,23 @@ class TuningFunctionController {
     }
   }
 
+  // f() in a frame of its own where the scalars S are large, so that at high order the
+  // temporaries of one step are on the stack at a time; inline where S is small, where the call
+  // costs more than the frame saves.
+  static constexpr std::size_t kInlineScalarBytes = 1024;
+  template <class S, class F>
+  static void in_own_frame(F&& f) {
+    if constexpr (sizeof(S) <= kInlineScalarBytes) {
+      f();
+    } else {
+      call_outlined(f);
+    }
+  }
+  template <class F>
+  BACKSTEP_NOINLINE static void call_outlined(F& f) {
+    f();
+  }
+
   // Level K (spec step K, code step i = K-1): z_K, w_K, ζ_K, τ_K, ᾱ_K, α_K at scalar S, from
   // the variables' values. S is double (K = n) or nested duals whose every layer
   // differentiates α_K's variables. Level K-1 runs first, one layer deeper, then the rest of
@@ -421,16 +438,17 @@ class TuningFunctionController {
                       LevelWork<K, S>& work, Recursion<S, K>& out) const {
     static_assert(K >= 1 && K <= n, "recursion level out of range");
     if constexpr (K == 1) {
-      work.inner.alpha = reference_at<typename LevelWork<K, S>::R>(values, yr);
+      using R = typename LevelWork<K, S>::R;
+      in_own_frame<R>([&] { work.inner.alpha = reference_at<R>(values, yr); });
     } else {
       evaluate_level<K - 1>(values, yr, work.below, work.inner);
     }
-    finish_level<K>(values, work, out);
+    in_own_frame<S>([&] { finish_level<K>(values, work, out); });
   }
 
   // α_0 = y_r(t) on the duals of level 1.
   template <class R>
-  BACKSTEP_NOINLINE R reference_at(const Variables<double>& values, const ReferenceDerivatives& yr) const {
+  R reference_at(const Variables<double>& values, const ReferenceDerivatives& yr) const {
     R t;
     seed_one(values[Structure::t_index], Structure::alpha_slot(0, Structure::t_index), t);
     return compose_with_derivatives<n>(yr.data(), t);
@@ -461,12 +479,11 @@ class TuningFunctionController {
     }
     // a = α_{K-1} at S and its partials ∂a/∂v_m (slot[m] ≥ 0) at S.
     widen(inner.alpha.v, work.a);
-    for (int j = 0; j < NA; ++j) widen_partial<K>(inner.alpha, j, work.a_partials[j]);
+    for (int j = 0; j < NA; ++j) in_own_frame<S>([&, j] { widen_partial<K>(inner.alpha, j, work.a_partials[j]); });
   }
 
   template <int K, class S>
-  BACKSTEP_NOINLINE void finish_level(const Variables<double>& values, LevelWork<K, S>& work,
-                                      Recursion<S, K>& out) const {
+  void finish_level(const Variables<double>& values, LevelWork<K, S>& work, Recursion<S, K>& out) const {
     constexpr int i = K - 1;
     constexpr int kPrevious = K - 1;  // a := α_{K-1} is differentiated
     static constexpr std::array<int, kVariables> slot = alpha_slots(kPrevious);
@@ -491,7 +508,7 @@ class TuningFunctionController {
     // w_K = [φ_K; 0] - Σ_{k<K} ∂a/∂x_k F_k  [+ β_{K-1} z_{K-1} e(b_{K-1})]
     // ζ_K = -∂a/∂t - Σ_{k<K} ∂a/∂x_k f_k - Σ_{k∈U,k<K} ∂a/∂ϱ̂_k ϱ̇_k  [+ β_{K-1} z_{K-1}]
     std::array<S, q>& w = work.w;  // where tau_active<K>
-    start_regressor<K>(x, w);
+    in_own_frame<S>([&] { start_regressor<K>(x, w); });
     static_assert([] {
       for (int k = 0; k < i; ++k)
         if (!Structure::alpha_depends_on(kPrevious, Structure::x_offset + k)) return false;
@@ -501,7 +518,7 @@ class TuningFunctionController {
     S& alpha_bar = work.alpha_bar;
     alpha_bar = partial(Structure::t_index);
     if constexpr (K >= 2)
-      for (int k = 0; k < i; ++k) add_drift_terms<K>(k, x, a_partials, out, w, alpha_bar);
+      for (int k = 0; k < i; ++k) in_own_frame<S>([&, k] { add_drift_terms<K>(k, x, a_partials, out, w, alpha_bar); });
 
     // τ_K = τ_{K-1} + w_K z_K
     for (int j = 0; j < q; ++j)
@@ -509,16 +526,20 @@ class TuningFunctionController {
 
     // ᾱ_K = -ζ_K - c_K z_K - w_Kᵀ Θ̂ + (∂a/∂Θ̂) Γ τ_K + Σ_{k=2}^{K-1} z_k (∂α_{k-1}/∂Θ̂) Γ w_K
     detail::add_scaled(alpha_bar, -gains_.c(i), z);
-    if (damped_) add_damping<K>(alpha_bar, z, w, partial);
+    if (damped_) in_own_frame<S>([&] { add_damping<K>(alpha_bar, z, w, partial); });
     for (int j = 0; j < q; ++j)
       if (tau_active<K>(j)) detail::add_product<-1>(alpha_bar, w[j], theta_hat(j));
-    add_gamma_form<K>(
-        alpha_bar, [](int j) { return slot[Structure::theta_offset + j] >= 0; },
-        [&](int j) -> const S& { return partial(Structure::theta_offset + j); }, out.tau);
-    if constexpr (any_z_dalpha_active<K - 1>()) {
+    in_own_frame<S>([&] {
       add_gamma_form<K>(
-          alpha_bar, [](int j) { return z_dalpha_active<K - 1>(j); },
-          [&](int j) -> const S& { return out.z_dalpha_dtheta[j]; }, w);
+          alpha_bar, [](int j) { return slot[Structure::theta_offset + j] >= 0; },
+          [&](int j) -> const S& { return partial(Structure::theta_offset + j); }, out.tau);
+    });
+    if constexpr (any_z_dalpha_active<K - 1>()) {
+      in_own_frame<S>([&] {
+        add_gamma_form<K>(
+            alpha_bar, [](int j) { return z_dalpha_active<K - 1>(j); },
+            [&](int j) -> const S& { return out.z_dalpha_dtheta[j]; }, w);
+      });
     }
 
     divide_by_beta<K>(v, x, alpha_bar, z, out);
@@ -559,7 +580,7 @@ class TuningFunctionController {
 
   // w_K = [φ_K; 0] where tau_active<K>, before the terms of the steps below.
   template <int K, class S>
-  BACKSTEP_NOINLINE void start_regressor(const std::array<S, n>& x, std::array<S, q>& w) const {
+  void start_regressor(const std::array<S, n>& x, std::array<S, q>& w) const {
     const std::array<S, p> phi = plant_.phi(K - 1, x);
     for (int j = 0; j < p; ++j)
       if (tau_active<K>(j)) w[j] = phi[j];
@@ -571,7 +592,7 @@ class TuningFunctionController {
   // φ_k, f_k or the b_k component of F_k, ∂a/∂ϱ̂_k ϱ̇_k, and β_{K-1} z_{K-1} at k = K-2. A
   // function of its own, so that the plant's temporaries of one k live on the stack at a time.
   template <int K, class S, std::size_t NA>
-  BACKSTEP_NOINLINE void add_drift_terms(int k, const std::array<S, n>& x, const std::array<S, NA>& a_d,
+  void add_drift_terms(int k, const std::array<S, n>& x, const std::array<S, NA>& a_d,
                                          const Recursion<S, K>& out, std::array<S, q>& w, S& alpha_bar) const {
     constexpr int i = K - 1;
     static constexpr std::array<int, kVariables> slot = alpha_slots(K - 1);
@@ -611,7 +632,7 @@ class TuningFunctionController {
   // ᾱ_K −= d_K z_K, d_K = κ_w w_KᵀΓw_K + κ_θ (∂a/∂Θ̂)Γ(∂a/∂Θ̂)ᵀ + κ_x Σ_{k<K} (∂a/∂x_k)²
   // (a = α_{K-1}); only the terms whose gain is nonzero are formed.
   template <int K, class S, class Partial>
-  BACKSTEP_NOINLINE void add_damping(S& alpha_bar, const S& z, const std::array<S, q>& w, Partial partial) const {
+  void add_damping(S& alpha_bar, const S& z, const std::array<S, q>& w, Partial partial) const {
     constexpr int i = K - 1;
     static constexpr std::array<int, kVariables> slot = alpha_slots(K - 1);
     S d(0.0);
@@ -620,7 +641,7 @@ class TuningFunctionController {
       auto in_w = [](int j) { return tau_active<K>(j); };
       if (gains_.kappa_w(i) != 0.0) {
         S form(0.0);
-        add_gamma_form<K>(form, in_w, [&](int j) -> const S& { return w[j]; }, w);
+        in_own_frame<S>([&] { add_gamma_form<K>(form, in_w, [&](int j) -> const S& { return w[j]; }, w); });
         detail::add_scaled(d, gains_.kappa_w(i), form);
         any = true;
       }
@@ -632,9 +653,11 @@ class TuningFunctionController {
                              ? partial(Structure::theta_offset + j)
                              : S(0.0);
         S form(0.0);
-        add_gamma_form<K>(
-            form, [](int j) { return slot[Structure::theta_offset + j] >= 0; },
-            [&](int j) -> const S& { return a_theta[j]; }, a_theta);
+        in_own_frame<S>([&] {
+          add_gamma_form<K>(
+              form, [](int j) { return slot[Structure::theta_offset + j] >= 0; },
+              [&](int j) -> const S& { return a_theta[j]; }, a_theta);
+        });
         detail::add_scaled(d, gains_.kappa_theta(i), form);
         any = true;
       }
@@ -654,21 +677,21 @@ class TuningFunctionController {
   // out += Σ_j c(j) (Γ in)_j over the j where has_c(j) (a subset of tau_active<K>), reading
   // `in` where tau_active<K>. With a diagonal Γ each term is one scaled product.
   template <int K, class S, class HasC, class C>
-  BACKSTEP_NOINLINE void add_gamma_form(S& out, HasC has_c, C c, const std::array<S, q>& in) const {
+  void add_gamma_form(S& out, HasC has_c, C c, const std::array<S, q>& in) const {
     if (gamma_is_diagonal_) {
       for (int j = 0; j < q; ++j)
         if (has_c(j)) detail::add_scaled_product(out, gains_.Gamma(j, j), c(j), in[j]);
       return;
     }
     std::array<S, q> gamma_in;
-    multiply_gamma<K>(in, gamma_in);
+    in_own_frame<S>([&] { multiply_gamma<K>(in, gamma_in); });
     for (int j = 0; j < q; ++j)
       if (has_c(j)) detail::add_product(out, c(j), gamma_in[j]);
   }
 
   // out = Γ in, reading only the entries of `in` where tau_active<K>; all of `out` is written.
   template <int K, class S, class Out>
-  BACKSTEP_NOINLINE void multiply_gamma(const std::array<S, q>& in, Out& out) const {
+  void multiply_gamma(const std::array<S, q>& in, Out& out) const {
     for (int j = 0; j < q; ++j) {
       S sum(0.0);
       for (int l = 0; l < q; ++l)
