@@ -566,9 +566,13 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyCommand& identify) {
 EhssScenario scenario_of(const CLI::App& app, const RunCommand& o, const std::map<std::string, std::string>& texts) {
   using namespace backstep::scenarios;
   const auto given = [&app](const std::string& flag) { return app.count(flag) > 0; };
-  const std::optional<EhssCase> flag_case =
-      given("--case") ? std::optional<EhssCase>(texts.at("reference.case") == "step" ? EhssCase::step : EhssCase::sine)
-                      : std::nullopt;
+  // The case chooses the defaults: read first, by the schema's own reading of the flag.
+  std::optional<EhssCase> flag_case;
+  if (given("--case")) {
+    EhssScenario read;
+    find_ehss_field(ehss_scenario_fields(read), "reference.case")->set_text(texts.at("reference.case"));
+    flag_case = read.reference_case;
+  }
   std::optional<EhssScenarioFile> file;
   EhssScenario scenario = EhssScenario::defaults(flag_case.value_or(EhssCase::step));
   if (!o.scenario_path.empty()) {
