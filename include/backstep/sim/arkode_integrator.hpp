@@ -60,16 +60,9 @@ enum class ArkodeMethod {
   implicit_runge_kutta,  ///< DIRK: Newton iterations; for stiff problems
 };
 
-struct ArkodeOptions {
+struct ArkodeOptions : StepControlOptions {
   ArkodeMethod method = ArkodeMethod::explicit_runge_kutta;
-  int order = 0;                          // 0 = ARKODE's default (4); else 2..5
-  double relative_tolerance = 1e-8;
-  double absolute_tolerance = 1e-10;     // applied to every component, unless...
-  std::vector<double> absolute_tolerances;  // ...this holds one per component (size N)
-  long max_steps_per_output = 500000;    // internal steps allowed per advance_to
-  double max_step_size = 0.0;            // 0 = no limit
-  double initial_step_size = 0.0;        // 0 = ARKODE's estimate
-  double stop_time = std::numeric_limits<double>::infinity();  // never stepped past
+  int order = 0;  // 0 = ARKODE's default (4); else 2..5
 };
 
 // An ARKODE call failed.
@@ -80,10 +73,14 @@ class ArkodeError : public SundialsError {
 
 namespace detail {
 
-struct ArkodeMemoryDeleter {
-  void operator()(void* arkode_memory) const noexcept { BACKSTEP_ARKODE(Free)(&arkode_memory); }
+// ARKODE's particulars for SolverBase.
+struct ArkodeModule {
+  using Error = ArkodeError;
+  static constexpr const char* kName = "ARKODE";
+  static constexpr int kMemoryFailure = ARK_MEM_FAIL;
+  static constexpr FlagNamer kFlagName = &BACKSTEP_ARKODE(GetReturnFlagName);
+  static void free(void* memory) noexcept { BACKSTEP_ARKODE(Free)(&memory); }
 };
-using ArkodeMemoryHandle = std::unique_ptr<void, ArkodeMemoryDeleter>;
 
 [[noreturn]] inline void throw_invalid_arkode_option(const char* name, const char* requirement,
                                                      double value) {
@@ -96,11 +93,9 @@ inline void validate(const ArkodeOptions& options, double t0, int dimension) {
   if (!std::isfinite(t0))
     throw std::invalid_argument("ArkodeIntegrator: t0 must be finite (got " + format_time(t0) + ")");
   if (!is_positive_finite(options.relative_tolerance))
-    throw_invalid_arkode_option("relative_tolerance", "positive and finite",
-                                options.relative_tolerance);
+    throw_invalid_arkode_option("relative_tolerance", "positive and finite", options.relative_tolerance);
   if (!is_positive_finite(options.absolute_tolerance))
-    throw_invalid_arkode_option("absolute_tolerance", "positive and finite",
-                                options.absolute_tolerance);
+    throw_invalid_arkode_option("absolute_tolerance", "positive and finite", options.absolute_tolerance);
   if (!options.absolute_tolerances.empty() &&
       options.absolute_tolerances.size() != static_cast<std::size_t>(dimension))
     throw_invalid_arkode_option("absolute_tolerances", "empty or of size N",
@@ -146,28 +141,12 @@ class ArkodeIntegrator {
   ArkodeIntegrator& operator=(const ArkodeIntegrator&) = delete;
   ArkodeIntegrator(ArkodeIntegrator&&) noexcept = default;  // the Solver ARKODE points at stays put
   ArkodeIntegrator& operator=(ArkodeIntegrator&&) noexcept = default;
-  ~ArkodeIntegrator() = default;
 
   // Integrates to t_out (> output_time(), <= stop_time) and stores y(t_out) in y_out. Throws
   // ArkodeError if ARKODE fails (y_out unchanged), or rethrows what the rhs threw.
   void advance_to(double t_out, Vector& y_out) {
-    Solver& solver = checked_solver();
-    detail::check_output_time("ArkodeIntegrator::advance_to", t_out, output_time_, options_.stop_time);
-    solver.forget_failures();
-    sunrealtype t_reached = output_time_;
-    const int flag = BACKSTEP_ARKODE(Evolve)(solver.arkode_memory.get(), t_out, solver.y.get(),
-                                             &t_reached, ARK_NORMAL);
-    if (solver.callback_exception)
-      std::rethrow_exception(std::exchange(solver.callback_exception, nullptr));
-    if (flag < 0) throw solver.integration_error(flag, t_reached, options_);
-    if (t_reached != t_out) {
-      throw ArkodeError("ARKODE returned at t = " + detail::format_time(t_reached) +
-                            " s instead of the requested t_out = " + detail::format_time(t_out) +
-                            " s",
-                        t_reached, flag);
-    }
-    output_time_ = t_out;
-    y_out = ConstVectorView(N_VGetArrayPointer(solver.y.get()));
+    detail::advance_to(checked_solver(), "ArkodeIntegrator::advance_to", t_out, output_time_,
+                       options_, y_out);
   }
 
   double output_time() const noexcept { return output_time_; }
@@ -178,31 +157,19 @@ class ArkodeIntegrator {
     Solver& solver = checked_solver();
     detail::check_restart("ArkodeIntegrator::restart", t0, y0.allFinite());
     ++restarts_;
-    void* const arkode = solver.arkode_memory.get();
-    VectorView(N_VGetArrayPointer(solver.y.get())) = y0;
-    solver.forget_failures();
-    solver.check(BACKSTEP_ARKODE(Reset)(arkode, t0, solver.y.get()), "ARKStepReset");
-    if (!(options_.stop_time > t0)) {
-      solver.check(BACKSTEP_ARKODE(SetStopTime)(arkode, std::numeric_limits<double>::max()),
-                   "ARKStepSetStopTime");
-      options_.stop_time = std::numeric_limits<double>::infinity();
-    }
-    output_time_ = t0;
+    detail::restart(solver, t0, y0, output_time_, options_.stop_time);
   }
 
   // ARKODE will not step past t_stop (> the last output time).
   void set_stop_time(double t_stop) {
-    Solver& solver = checked_solver();
-    detail::check_stop_time("ArkodeIntegrator::set_stop_time", t_stop, output_time_);
-    solver.check(BACKSTEP_ARKODE(SetStopTime)(solver.arkode_memory.get(), t_stop),
-                 "ARKStepSetStopTime");
-    options_.stop_time = t_stop;
+    detail::set_stop_time(checked_solver(), "ArkodeIntegrator::set_stop_time", t_stop, output_time_,
+                          options_.stop_time);
   }
 
   // ARKODE keeps its counters over resets: these are the whole run's.
   IntegratorStatistics statistics() const {
     Solver& solver = checked_solver();
-    void* const arkode = solver.arkode_memory.get();
+    void* const arkode = solver.memory.get();
     IntegratorStatistics stats;
     long explicit_evaluations = 0, implicit_evaluations = 0;
 #if SUNDIALS_VERSION_MAJOR > 7 || (SUNDIALS_VERSION_MAJOR == 7 && SUNDIALS_VERSION_MINOR >= 2)
@@ -217,7 +184,7 @@ class ArkodeIntegrator {
     solver.check(BACKSTEP_ARKODE(GetNumSteps)(arkode, &stats.steps), "ARKStepGetNumSteps");
     solver.check(BACKSTEP_ARKODE(GetNumErrTestFails)(arkode, &stats.error_test_failures),
                  "ARKStepGetNumErrTestFails");
-    if (solver.is_implicit) {
+    if (options_.method == ArkodeMethod::implicit_runge_kutta) {
       solver.check(BACKSTEP_ARKODE(GetNumLinRhsEvals)(arkode, &stats.rhs_evaluations_for_jacobian),
                    "ARKStepGetNumLinRhsEvals");
       solver.check(BACKSTEP_ARKODE(GetNumJacEvals)(arkode, &stats.jacobian_evaluations),
@@ -247,29 +214,19 @@ class ArkodeIntegrator {
 
   // Everything ARKODE points into; heap-allocated once so that its address (ARKODE's
   // user_data) survives moves of the integrator.
-  struct Solver : detail::CallbackRecord {
+  struct Solver : detail::SolverBase<detail::ArkodeModule> {
     Solver(Rhs&& rhs_in, double t0, const Vector& y0, const ArkodeOptions& options)
-        : rhs(std::move(rhs_in)),
-          initial_time(t0),
-          is_implicit(options.method == ArkodeMethod::implicit_runge_kutta) {
-      context.reset(detail::create_context());
-#if SUNDIALS_VERSION_MAJOR >= 7
-      check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
-      check_core(SUNContext_PushErrHandler(context.get(), &detail::CallbackRecord::keep_sundials_message,
-                                           static_cast<detail::CallbackRecord*>(this)),
-                 "SUNContext_PushErrHandler");
-#endif
-      y.reset(created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
-      VectorView(N_VGetArrayPointer(y.get())) = y0;
+        : SolverBase(t0), rhs(std::move(rhs_in)) {
+      const bool is_implicit = options.method == ArkodeMethod::implicit_runge_kutta;
+      adopt_context(detail::create_context());
+      y = new_vector(N, y0.data());
       ARKRhsFn explicit_part = is_implicit ? nullptr : &detail::rhs_trampoline<Vector, Solver>;
       ARKRhsFn implicit_part = is_implicit ? &detail::rhs_trampoline<Vector, Solver> : nullptr;
-      arkode_memory.reset(created(ARKStepCreate(explicit_part, implicit_part, t0, y.get(),
-                                                context.get()),
-                                  "ARKStepCreate"));
-      void* const arkode = arkode_memory.get();
+      memory.reset(created(ARKStepCreate(explicit_part, implicit_part, t0, y.get(), context.get()),
+                           "ARKStepCreate"));
+      void* const arkode = memory.get();
 #if SUNDIALS_VERSION_MAJOR < 7
-      check(ARKStepSetErrHandlerFn(arkode, &detail::CallbackRecord::keep_sundials_message,
-                                   static_cast<detail::CallbackRecord*>(this)),
+      check(ARKStepSetErrHandlerFn(arkode, &keep_sundials_message, handler_data()),
             "ARKStepSetErrHandlerFn");
 #endif
       check(BACKSTEP_ARKODE(SetUserData)(arkode, this), "ARKStepSetUserData");
@@ -278,11 +235,7 @@ class ArkodeIntegrator {
                                             options.absolute_tolerance),
               "ARKStepSStolerances");
       } else {
-        const detail::VectorHandle tolerances(
-            created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
-        for (int i = 0; i < N; ++i)
-          N_VGetArrayPointer(tolerances.get())[i] =
-              options.absolute_tolerances[static_cast<std::size_t>(i)];
+        const detail::VectorHandle tolerances = new_vector(N, options.absolute_tolerances.data());
         check(BACKSTEP_ARKODE(SVtolerances)(arkode, options.relative_tolerance, tolerances.get()),
               "ARKStepSVtolerances");
       }
@@ -304,66 +257,36 @@ class ArkodeIntegrator {
       // ARKODE reads 0 as "no limit" and "estimate it", like ArkodeOptions.
       check(BACKSTEP_ARKODE(SetMaxStep)(arkode, options.max_step_size), "ARKStepSetMaxStep");
       check(BACKSTEP_ARKODE(SetInitStep)(arkode, options.initial_step_size), "ARKStepSetInitStep");
-      if (std::isfinite(options.stop_time))
-        check(BACKSTEP_ARKODE(SetStopTime)(arkode, options.stop_time), "ARKStepSetStopTime");
+      if (std::isfinite(options.stop_time)) apply_stop_time(options.stop_time);
     }
 
-    Solver(const Solver&) = delete;
-    Solver& operator=(const Solver&) = delete;
+    // The module-specific steps of detail::advance_to, restart and set_stop_time.
+    int evolve(double t_out, sunrealtype* t_reached) {
+      return BACKSTEP_ARKODE(Evolve)(memory.get(), t_out, y.get(), t_reached, ARK_NORMAL);
+    }
+    void reinitialize(double t0) {  // keeps the step size reached
+      check(BACKSTEP_ARKODE(Reset)(memory.get(), t0, y.get()), "ARKStepReset");
+    }
+    void apply_stop_time(double t_stop) {
+      check(BACKSTEP_ARKODE(SetStopTime)(memory.get(), t_stop), "ARKStepSetStopTime");
+    }
 
-    ArkodeError integration_error(int flag, double t_reached, const ArkodeOptions& options) const {
+    ArkodeError integration_error(int flag, double t_reached, double /*t_out*/,
+                                  const ArkodeOptions& options) const {
       std::ostringstream out;
       out << "ARKODE failed at t = " << detail::format_time(t_reached) << " s ("
           << detail::flag_name(&BACKSTEP_ARKODE(GetReturnFlagName), flag) << ", flag " << flag
           << ')';
       if (flag == ARK_TOO_MUCH_WORK)
         out << ": more than " << options.max_steps_per_output << " steps before the next output";
-      if (last_failure_reason != nullptr)
-        out << ". Last callback failure: " << last_failure_reason << " at t = "
-            << detail::format_time(last_failure_time) << " s";
-      if (!message.empty()) out << ". ARKODE says: \"" << message << '"';
+      append_failure_causes(out);
       return ArkodeError(out.str(), t_reached, flag);
     }
 
-    void check(int flag, const char* function) const {
-      if (flag < 0) {
-        std::ostringstream out;
-        out << function << " failed ("
-            << detail::flag_name(&BACKSTEP_ARKODE(GetReturnFlagName), flag) << ", flag " << flag
-            << ')';
-        if (!message.empty()) out << ". ARKODE says: \"" << message << '"';
-        throw ArkodeError(out.str(), initial_time, flag);
-      }
-    }
-    void check_core(int code, const char* function) const {
-      if (code != 0)
-        throw ArkodeError(std::string(function) + " failed (code " + std::to_string(code) + ")",
-                          initial_time, code);
-    }
-    template <class T>
-    T* created(T* object, const char* function) const {
-      if (object == nullptr)
-        throw ArkodeError(std::string(function) + " failed to create its object", initial_time,
-                          ARK_MEM_FAIL);
-      return object;
-    }
-
     Rhs rhs;
-    double initial_time;
-    bool is_implicit;
-
-    // Declared in creation order, hence destroyed in the reverse order ARKODE needs.
-    detail::ContextHandle context;
-    detail::VectorHandle y;
-    detail::MatrixHandle matrix;
-    detail::LinearSolverHandle linear_solver;
-    detail::ArkodeMemoryHandle arkode_memory;
   };
 
-  Solver& checked_solver() const {
-    if (!solver_) throw std::logic_error("ArkodeIntegrator: used after being moved from");
-    return *solver_;
-  }
+  Solver& checked_solver() const { return detail::checked(solver_, "ArkodeIntegrator"); }
 
   std::unique_ptr<Solver> solver_;
   double output_time_;

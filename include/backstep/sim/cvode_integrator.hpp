@@ -72,19 +72,10 @@ namespace backstep::sim {
 /// fixed-size one is faster (docs/performance.md).
 enum class CvodeLinearSolver { sundials_dense, eigen_fixed_size_lu };
 
-struct CvodeOptions {
-  double relative_tolerance = 1e-8;
-  double absolute_tolerance = 1e-10;     // applied to every component, unless...
-  std::vector<double> absolute_tolerances;  // ...this holds one per component (size N)
-  long max_steps_per_output = 500000;    // internal steps allowed per advance_to
-  double max_step_size = 0.0;            // 0 = no limit
-  double initial_step_size = 0.0;        // 0 = CVODE's estimate
-  int max_order = 5;                     // BDF order, 1..5
-  bool use_exact_jacobian = true;        // ignored without a Jacobian callback
+struct CvodeOptions : StepControlOptions {
+  int max_order = 5;               // BDF order, 1..5
+  bool use_exact_jacobian = true;  // ignored without a Jacobian callback
   CvodeLinearSolver linear_solver = CvodeLinearSolver::eigen_fixed_size_lu;
-  // CVODE never steps past stop_time (+inf = no stop time); advance_to beyond
-  // it is an error.
-  double stop_time = std::numeric_limits<double>::infinity();
 };
 
 /// CVODE's counters, summed over restarts.
@@ -123,15 +114,14 @@ inline const char* describe_cvode_flag(int flag) {
   }
 }
 
-inline void append_cvode_message(std::ostringstream& out, const std::string& cvode_message) {
-  if (!cvode_message.empty()) out << ". CVODE says: \"" << cvode_message << '"';
-}
-
-struct CvodeMemoryDeleter {
-  void operator()(void* cvode_memory) const noexcept { CVodeFree(&cvode_memory); }
+// CVODE's particulars for SolverBase.
+struct CvodeModule {
+  using Error = CvodeError;
+  static constexpr const char* kName = "CVODE";
+  static constexpr int kMemoryFailure = CV_MEM_FAIL;
+  static constexpr FlagNamer kFlagName = &CVodeGetReturnFlagName;
+  static void free(void* memory) noexcept { CVodeFree(&memory); }
 };
-
-using CvodeMemoryHandle = std::unique_ptr<void, CvodeMemoryDeleter>;
 
 [[noreturn]] inline void throw_invalid_option(const char* name, const char* requirement,
                                               double value) {
@@ -217,32 +207,13 @@ class CvodeIntegrator {
   // Moving transfers the heap-allocated solver, whose address CVODE holds.
   CvodeIntegrator(CvodeIntegrator&&) noexcept = default;
   CvodeIntegrator& operator=(CvodeIntegrator&&) noexcept = default;
-  ~CvodeIntegrator() = default;
 
   // Integrates to t_out (> output_time(), <= stop_time) and stores y(t_out) in
   // y_out. Throws CvodeError if CVODE fails (y_out is then left unchanged), or
   // rethrows whatever a callback threw.
   void advance_to(double t_out, Vector& y_out) {
-    Solver& solver = checked_solver();
-    detail::check_output_time("CvodeIntegrator::advance_to", t_out, output_time_, options_.stop_time);
-
-    solver.forget_failures();
-    sunrealtype t_reached = output_time_;
-    const int flag = CVode(solver.cvode_memory.get(), t_out, solver.y.get(), &t_reached, CV_NORMAL);
-    if (solver.callback_exception) {
-      std::rethrow_exception(std::exchange(solver.callback_exception, nullptr));
-    }
-    if (flag < 0) throw solver.integration_error(flag, t_reached, t_out, options_);
-    // CV_SUCCESS, or CV_TSTOP_RETURN when t_out == stop_time: CVODE then
-    // reports exactly t_out. Anything else would mean returning y at the wrong time.
-    if (t_reached != t_out) {
-      throw CvodeError("CVODE returned at t = " + detail::format_time(t_reached) +
-                           " s instead of the requested t_out = " + detail::format_time(t_out) +
-                           " s",
-                       t_reached, flag);
-    }
-    output_time_ = t_out;
-    y_out = ConstVectorView(N_VGetArrayPointer(solver.y.get()));
+    detail::advance_to(checked_solver(), "CvodeIntegrator::advance_to", t_out, output_time_,
+                       options_, y_out);
   }
 
   // Time of the last successful output (t0 before the first advance_to).
@@ -264,24 +235,13 @@ class CvodeIntegrator {
     detail::check_restart("CvodeIntegrator::restart", t0, y0.allFinite());
     add_counters(current_segment_statistics(), earlier_);
     ++earlier_.restarts;
-    void* const cvode = solver.cvode_memory.get();
-    VectorView(N_VGetArrayPointer(solver.y.get())) = y0;
-    solver.forget_failures();
-    solver.check(CVodeReInit(cvode, t0, solver.y.get()), "CVodeReInit");
-    if (!(options_.stop_time > t0)) {
-      // A passed stop time would make the next CVode call fail; SUNDIALS 6.4 cannot clear it.
-      solver.check(CVodeSetStopTime(cvode, std::numeric_limits<double>::max()), "CVodeSetStopTime");
-      options_.stop_time = std::numeric_limits<double>::infinity();
-    }
-    output_time_ = t0;
+    detail::restart(solver, t0, y0, output_time_, options_.stop_time);
   }
 
   // CVODE will not step past t_stop (> the last output time); advance_to beyond it is an error.
   void set_stop_time(double t_stop) {
-    Solver& solver = checked_solver();
-    detail::check_stop_time("CvodeIntegrator::set_stop_time", t_stop, output_time_);
-    solver.check(CVodeSetStopTime(solver.cvode_memory.get(), t_stop), "CVodeSetStopTime");
-    options_.stop_time = t_stop;
+    detail::set_stop_time(checked_solver(), "CvodeIntegrator::set_stop_time", t_stop, output_time_,
+                          options_.stop_time);
   }
 
  private:
@@ -299,7 +259,7 @@ class CvodeIntegrator {
 
   CvodeStatistics current_segment_statistics() const {
     Solver& solver = checked_solver();
-    void* cvode = solver.cvode_memory.get();
+    void* cvode = solver.memory.get();
     CvodeStatistics stats;
     solver.check(CVodeGetNumSteps(cvode, &stats.steps), "CVodeGetNumSteps");
     solver.check(CVodeGetNumRhsEvals(cvode, &stats.rhs_evaluations), "CVodeGetNumRhsEvals");
@@ -342,10 +302,10 @@ class CvodeIntegrator {
   // Everything CVODE points into. Heap-allocated once per integrator (never
   // per call), so its address, CVODE's user_data, survives moves of the
   // integrator; it is never moved itself.
-  struct Solver : detail::CallbackRecord {
+  struct Solver : detail::SolverBase<detail::CvodeModule> {
     Solver(Rhs&& rhs_in, Jacobian&& jacobian_in, double t0, const Vector& y0,
            const CvodeOptions& options)
-        : rhs(std::move(rhs_in)), jacobian(std::move(jacobian_in)), initial_time(t0) {
+        : SolverBase(t0), rhs(std::move(rhs_in)), jacobian(std::move(jacobian_in)) {
       SUNContext raw_context = nullptr;
 #if SUNDIALS_VERSION_MAJOR >= 7
       // SUNDIALS 7: the communicator argument became a SUNComm.
@@ -354,19 +314,8 @@ class CvodeIntegrator {
       // SUNDIALS 6: the communicator argument is a void* (null = no MPI).
       check_core(SUNContext_Create(nullptr, &raw_context), "SUNContext_Create");
 #endif
-      context.reset(created(raw_context, "SUNContext_Create"));
-#if SUNDIALS_VERSION_MAJOR >= 7
-      // SUNDIALS 7 reports every error through the context's handler stack
-      // (CVodeSetErrHandlerFn was removed). Replace the default stderr logger
-      // by a handler that keeps the message for CvodeError.
-      check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
-      check_core(SUNContext_PushErrHandler(context.get(), &detail::CallbackRecord::keep_sundials_message,
-                                           static_cast<detail::CallbackRecord*>(this)),
-                 "SUNContext_PushErrHandler");
-#endif
-
-      y.reset(created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
-      VectorView(N_VGetArrayPointer(y.get())) = y0;
+      adopt_context(created(raw_context, "SUNContext_Create"));
+      y = new_vector(N, y0.data());
       matrix.reset(created(SUNDenseMatrix(N, N, context.get()), "SUNDenseMatrix"));
       if (options.linear_solver == CvodeLinearSolver::eigen_fixed_size_lu) {
         linear_solver.reset(
@@ -375,12 +324,11 @@ class CvodeIntegrator {
         linear_solver.reset(
             created(SUNLinSol_Dense(y.get(), matrix.get(), context.get()), "SUNLinSol_Dense"));
       }
-      cvode_memory.reset(created(CVodeCreate(CV_BDF, context.get()), "CVodeCreate"));
-      void* const cvode = cvode_memory.get();
+      memory.reset(created(CVodeCreate(CV_BDF, context.get()), "CVodeCreate"));
+      void* const cvode = memory.get();
 #if SUNDIALS_VERSION_MAJOR < 7
       // SUNDIALS 6: per-integrator error handler; replaces printing to stderr.
-      check(CVodeSetErrHandlerFn(cvode, &detail::CallbackRecord::keep_sundials_message,
-                                 static_cast<detail::CallbackRecord*>(this)),
+      check(CVodeSetErrHandlerFn(cvode, &keep_sundials_message, handler_data()),
             "CVodeSetErrHandlerFn");
 #endif
       check(CVodeInit(cvode, &detail::rhs_trampoline<Vector, Solver>, t0, y.get()), "CVodeInit");
@@ -390,10 +338,7 @@ class CvodeIntegrator {
               "CVodeSStolerances");
       } else {
         // CVODE copies the tolerances into its own vector.
-        const detail::VectorHandle tolerances(
-            created(N_VNew_Serial(N, context.get()), "N_VNew_Serial"));
-        for (int i = 0; i < N; ++i)
-          N_VGetArrayPointer(tolerances.get())[i] = options.absolute_tolerances[static_cast<std::size_t>(i)];
+        const detail::VectorHandle tolerances = new_vector(N, options.absolute_tolerances.data());
         check(CVodeSVtolerances(cvode, options.relative_tolerance, tolerances.get()),
               "CVodeSVtolerances");
       }
@@ -409,13 +354,20 @@ class CvodeIntegrator {
       // CVODE reads 0 as "no limit" and "estimate it", exactly like CvodeOptions.
       check(CVodeSetMaxStep(cvode, options.max_step_size), "CVodeSetMaxStep");
       check(CVodeSetInitStep(cvode, options.initial_step_size), "CVodeSetInitStep");
-      if (std::isfinite(options.stop_time)) {
-        check(CVodeSetStopTime(cvode, options.stop_time), "CVodeSetStopTime");
-      }
+      if (std::isfinite(options.stop_time)) apply_stop_time(options.stop_time);
     }
 
-    Solver(const Solver&) = delete;
-    Solver& operator=(const Solver&) = delete;
+    // The module-specific steps of detail::advance_to, restart and set_stop_time. CVode returns
+    // CV_SUCCESS, or CV_TSTOP_RETURN when t_out is the stop time, and then reports exactly t_out.
+    int evolve(double t_out, sunrealtype* t_reached) {
+      return CVode(memory.get(), t_out, y.get(), t_reached, CV_NORMAL);
+    }
+    void reinitialize(double t0) {  // BDF starts again at order 1
+      check(CVodeReInit(memory.get(), t0, y.get()), "CVodeReInit");
+    }
+    void apply_stop_time(double t_stop) {
+      check(CVodeSetStopTime(memory.get(), t_stop), "CVodeSetStopTime");
+    }
 
     // --- CVODE callbacks: never throw across the C boundary. ---
 
@@ -468,60 +420,19 @@ class CvodeIntegrator {
         out << ": more than " << options.max_steps_per_output
             << " steps before the next output time t_out = " << detail::format_time(t_out) << " s";
       }
-      if (last_failure_reason != nullptr) {
-        out << ". Last callback failure: " << last_failure_reason << " at t = "
-            << detail::format_time(last_failure_time) << " s";
-      }
-      detail::append_cvode_message(out, message);
+      append_failure_causes(out);
       return CvodeError(out.str(), t_reached, flag);
     }
 
-    // --- Checks of setup and query calls. ---
-
-    void check(int flag, const char* function) const {
-      if (flag < 0) throw setup_error(&CVodeGetReturnFlagName, flag, function);
-    }
     void check_ls(int flag, const char* function) const {  // CVLS_* flags have their own names
       if (flag < 0) throw setup_error(&CVodeGetLinReturnFlagName, flag, function);
-    }
-    void check_core(int code, const char* function) const {  // SUNContext_* return codes
-      if (code != 0) {
-        throw CvodeError(std::string(function) + " failed (code " + std::to_string(code) + ")",
-                         initial_time, code);
-      }
-    }
-    template <class T>
-    T* created(T* object, const char* function) const {
-      if (object == nullptr) {
-        throw CvodeError(std::string(function) + " failed to create its object", initial_time,
-                         CV_MEM_FAIL);
-      }
-      return object;
-    }
-
-    CvodeError setup_error(detail::FlagNamer namer, int flag, const char* function) const {
-      std::ostringstream out;
-      out << function << " failed (" << detail::flag_name(namer, flag) << ", flag " << flag << ')';
-      detail::append_cvode_message(out, message);
-      return CvodeError(out.str(), initial_time, flag);
     }
 
     Rhs rhs;
     Jacobian jacobian;
-    double initial_time;
-
-    // Declared in creation order, hence destroyed in the reverse order CVODE needs.
-    detail::ContextHandle context;
-    detail::VectorHandle y;  // initial state, then each output of CVode
-    detail::MatrixHandle matrix;
-    detail::LinearSolverHandle linear_solver;
-    detail::CvodeMemoryHandle cvode_memory;
   };
 
-  Solver& checked_solver() const {
-    if (!solver_) throw std::logic_error("CvodeIntegrator: used after being moved from");
-    return *solver_;
-  }
+  Solver& checked_solver() const { return detail::checked(solver_, "CvodeIntegrator"); }
 
   std::unique_ptr<Solver> solver_;
   double output_time_;
@@ -543,7 +454,7 @@ template <int N, class Rhs>
 CvodeIntegrator<N, std::decay_t<Rhs>> make_cvode_integrator(
     Rhs&& rhs, double t0, const Eigen::Matrix<double, N, 1>& y0,
     const CvodeOptions& options = CvodeOptions{}) {
-  return {std::forward<Rhs>(rhs), t0, y0, options};
+  return make_cvode_integrator<N>(std::forward<Rhs>(rhs), NoJacobian{}, t0, y0, options);
 }
 
 }  // namespace backstep::sim

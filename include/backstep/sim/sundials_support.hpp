@@ -5,18 +5,23 @@
 // for their Newton iterations. SUNDIALS 6.x and 7.x; sunrealtype must be double.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <exception>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 #include <type_traits>
+#include <utility>
 
 #include <Eigen/Core>
 #include <Eigen/LU>
 
+#include <nvector/nvector_serial.h>
 #include <sundials/sundials_config.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_linearsolver.h>
@@ -34,6 +39,19 @@ static_assert(std::is_same_v<sunrealtype, double>,
               "SUNDIALS must be built with double precision");
 
 namespace backstep::sim {
+
+/// What both integrators take of their error control and step limits (CvodeOptions and
+/// ArkodeOptions add their own method's settings).
+struct StepControlOptions {
+  double relative_tolerance = 1e-8;
+  double absolute_tolerance = 1e-10;        // applied to every component, unless...
+  std::vector<double> absolute_tolerances;  // ...this holds one per component (size N)
+  long max_steps_per_output = 500000;       // internal steps allowed per advance_to
+  double max_step_size = 0.0;               // 0 = no limit
+  double initial_step_size = 0.0;           // 0 = the integrator's own estimate
+  /// Never stepped past (+inf = no stop time); advance_to beyond it is an error.
+  double stop_time = std::numeric_limits<double>::infinity();
+};
 
 /// An integrator's counters (CVODE's or ARKODE's), summed over restarts.
 struct IntegratorStatistics {
@@ -181,6 +199,12 @@ struct CallbackRecord {
   const char* last_failure_reason = nullptr;
   double last_failure_time = 0.0;
 
+  // What SUNDIALS' error handlers get as their data: this record, whatever derives from it.
+  void* handler_data() noexcept { return this; }
+  void rethrow_callback_exception() {
+    if (callback_exception) std::rethrow_exception(std::exchange(callback_exception, nullptr));
+  }
+
   int recoverable_failure(double t, const char* reason) noexcept {
     last_failure_time = t;
     last_failure_reason = reason;
@@ -281,6 +305,149 @@ inline SUNContext create_context() {
   if (code != 0 || context == nullptr)
     throw SundialsError("SUNContext_Create failed (code " + std::to_string(code) + ")", 0.0, code);
   return context;
+}
+
+// What CVODE's and ARKODE's Solvers (the object a wrapper allocates once, whose address SUNDIALS
+// holds) have in common: the SUNDIALS objects, and the checks that turn failed calls into
+// Module::Error with SUNDIALS' message. Module describes the integrator:
+//   using Error = CvodeError;                           // what every SUNDIALS failure throws
+//   static constexpr const char* kName = "CVODE";       // in messages: "CVODE says: ..."
+//   static constexpr int kMemoryFailure = CV_MEM_FAIL;  // the flag of a failed creation
+//   static constexpr FlagNamer kFlagName = &CVodeGetReturnFlagName;
+//   static void free(void* memory) noexcept;            // CVodeFree
+// Failures of setup and query calls are dated at the initial time.
+template <class Module>
+struct SolverBase : CallbackRecord {
+  using Error = typename Module::Error;
+
+  explicit SolverBase(double t0) : initial_time(t0) {}
+  SolverBase(const SolverBase&) = delete;
+  SolverBase& operator=(const SolverBase&) = delete;
+
+  // Owns `new_context`. SUNDIALS 7 reports every error through the context's handler stack,
+  // whose default prints to stderr: keep_sundials_message replaces it (SUNDIALS 6 has a handler
+  // per integrator instead, set by the wrapper).
+  void adopt_context(SUNContext new_context) {
+    context.reset(new_context);
+#if SUNDIALS_VERSION_MAJOR >= 7
+    check_core(SUNContext_ClearErrHandlers(context.get()), "SUNContext_ClearErrHandlers");
+    check_core(SUNContext_PushErrHandler(context.get(), &keep_sundials_message, handler_data()),
+               "SUNContext_PushErrHandler");
+#endif
+  }
+  // A serial N_Vector of `length` entries copied from `values`.
+  VectorHandle new_vector(sunindextype length, const double* values) const {
+    VectorHandle vector(created(N_VNew_Serial(length, context.get()), "N_VNew_Serial"));
+    std::copy(values, values + length, N_VGetArrayPointer(vector.get()));
+    return vector;
+  }
+  double* state() { return N_VGetArrayPointer(y.get()); }  // y's entries
+
+  void check(int flag, const char* function) const {
+    if (flag < 0) throw setup_error(Module::kFlagName, flag, function);
+  }
+  void check_core(int code, const char* function) const {  // SUNContext_* return codes
+    if (code != 0)
+      throw Error(std::string(function) + " failed (code " + std::to_string(code) + ")",
+                  initial_time, code);
+  }
+  template <class T>
+  T* created(T* object, const char* function) const {
+    if (object == nullptr)
+      throw Error(std::string(function) + " failed to create its object", initial_time,
+                  Module::kMemoryFailure);
+    return object;
+  }
+  Error setup_error(FlagNamer namer, int flag, const char* function) const {
+    std::ostringstream out;
+    out << function << " failed (" << flag_name(namer, flag) << ", flag " << flag << ')';
+    append_sundials_message(out);
+    return Error(out.str(), initial_time, flag);
+  }
+
+  // After a successful advance the integrator stands exactly at t_out (also when t_out is the
+  // stop time); anywhere else, its y is not y(t_out).
+  void check_reached(double t_reached, double t_out, int flag) const {
+    if (t_reached != t_out)
+      throw Error(std::string(Module::kName) + " returned at t = " + format_time(t_reached) +
+                      " s instead of the requested t_out = " + format_time(t_out) + " s",
+                  t_reached, flag);
+  }
+  // The tail of an integration failure's message: the last callback failure, SUNDIALS' text.
+  void append_failure_causes(std::ostringstream& out) const {
+    if (last_failure_reason != nullptr)
+      out << ". Last callback failure: " << last_failure_reason << " at t = "
+          << format_time(last_failure_time) << " s";
+    append_sundials_message(out);
+  }
+  void append_sundials_message(std::ostringstream& out) const {
+    if (!message.empty()) out << ". " << Module::kName << " says: \"" << message << '"';
+  }
+
+  struct MemoryDeleter {
+    void operator()(void* memory) const noexcept { Module::free(memory); }
+  };
+
+  double initial_time;
+
+  // Destroyed in the reverse order, as SUNDIALS needs: the integrator first, the context last.
+  ContextHandle context;
+  VectorHandle y;  // the initial state, then each output
+  MatrixHandle matrix;
+  LinearSolverHandle linear_solver;
+  std::unique_ptr<void, MemoryDeleter> memory;  // the integrator's: CVodeCreate, ARKStepCreate
+};
+
+// The wrappers' advance_to, restart and set_stop_time, on a Solver derived from SolverBase with
+//   int evolve(double t_out, sunrealtype* t_reached);  // CVode / ARKStepEvolve, normal task
+//   Error integration_error(int flag, double t_reached, double t_out, const Options&) const;
+//   void reinitialize(double t0);                        // CVodeReInit / ARKStepReset, from y
+//   void apply_stop_time(double t_stop);                 // CVodeSetStopTime / ARKStepSetStopTime
+// and the wrapper's output time and stop time (+inf = none), which they keep up to date.
+
+// Integrates to t_out and stores y(t_out) in y_out; on failure both it and output_time are left
+// unchanged.
+template <class Solver, class Options, class Vector>
+void advance_to(Solver& solver, const char* who, double t_out, double& output_time,
+                const Options& options, Vector& y_out) {
+  check_output_time(who, t_out, output_time, options.stop_time);
+  solver.forget_failures();
+  sunrealtype t_reached = output_time;
+  const int flag = solver.evolve(t_out, &t_reached);
+  solver.rethrow_callback_exception();
+  if (flag < 0) throw solver.integration_error(flag, t_reached, t_out, options);
+  solver.check_reached(t_reached, t_out, flag);
+  output_time = t_out;
+  y_out = Eigen::Map<const Vector>(solver.state());
+}
+
+// Starts again from (t0, y0), after check_restart. A stop time at or before t0 would fail the
+// next step and SUNDIALS 6.4 cannot clear one: it is moved out of reach.
+template <class Solver, class Vector>
+void restart(Solver& solver, double t0, const Vector& y0, double& output_time, double& stop_time) {
+  Eigen::Map<Vector>(solver.state()) = y0;
+  solver.forget_failures();
+  solver.reinitialize(t0);
+  if (!(stop_time > t0)) {
+    solver.apply_stop_time(std::numeric_limits<double>::max());
+    stop_time = std::numeric_limits<double>::infinity();
+  }
+  output_time = t0;
+}
+
+template <class Solver>
+void set_stop_time(Solver& solver, const char* who, double t_stop, double output_time,
+                   double& stop_time) {
+  check_stop_time(who, t_stop, output_time);
+  solver.apply_stop_time(t_stop);
+  stop_time = t_stop;
+}
+
+// The Solver of a wrapper, or std::logic_error if the wrapper (`who`) was moved from.
+template <class Solver>
+Solver& checked(const std::unique_ptr<Solver>& solver, const char* who) {
+  if (!solver) throw std::logic_error(std::string(who) + ": used after being moved from");
+  return *solver;
 }
 
 }  // namespace detail
