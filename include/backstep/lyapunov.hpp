@@ -14,6 +14,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
+#include "backstep/controller_types.hpp"
 #include "backstep/dual.hpp"
 #include "backstep/strict_feedback.hpp"
 #include "backstep/tuning_controller.hpp"
@@ -25,13 +26,8 @@ class LyapunovFunction {
  public:
   using Controller = TuningFunctionController<Plant, Reference>;
   using Structure = StrictFeedbackStructure<Plant>;
-  static constexpr int n = Structure::n;
-  static constexpr int q = Structure::q;
-  static constexpr int r = Structure::r;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
   static constexpr int kVariables = Structure::kVariables;
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
   template <class S>
   using Variables = typename Controller::template Variables<S>;
 

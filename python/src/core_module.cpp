@@ -29,6 +29,7 @@
 #include "backstep/sim/trace.hpp"
 
 namespace py = pybind11;
+using namespace py::literals;
 using namespace backstep::sim;
 using namespace backstep::scenarios;
 
@@ -82,36 +83,25 @@ py::array_t<double> to_numpy(std::vector<double>&& values) {
 
 py::object real_or_none(double value) { return std::isnan(value) ? py::object(py::none()) : py::object(py::float_(value)); }
 
+// A struct's dict is one py::dict of keyword arguments ("key"_a = value), its keys in the order
+// Python sees them.
 py::dict statistics_dict(const CvodeStatistics& s) {
-  py::dict d;
-  d["steps"] = s.steps;
-  d["rhs_evaluations"] = s.rhs_evaluations;
-  d["rhs_evaluations_for_jacobian"] = s.rhs_evaluations_for_jacobian;
-  d["jacobian_evaluations"] = s.jacobian_evaluations;
-  d["linear_solver_setups"] = s.linear_solver_setups;
-  d["error_test_failures"] = s.error_test_failures;
-  d["nonlinear_iterations"] = s.nonlinear_iterations;
-  d["nonlinear_convergence_failures"] = s.nonlinear_convergence_failures;
-  d["last_step_size_s"] = s.last_step_size;
-  d["current_time_s"] = s.current_time;
-  d["last_order"] = s.last_order;
-  d["restarts"] = s.restarts;
-  return d;
+  return py::dict("steps"_a = s.steps, "rhs_evaluations"_a = s.rhs_evaluations,
+                  "rhs_evaluations_for_jacobian"_a = s.rhs_evaluations_for_jacobian,
+                  "jacobian_evaluations"_a = s.jacobian_evaluations, "linear_solver_setups"_a = s.linear_solver_setups,
+                  "error_test_failures"_a = s.error_test_failures, "nonlinear_iterations"_a = s.nonlinear_iterations,
+                  "nonlinear_convergence_failures"_a = s.nonlinear_convergence_failures,
+                  "last_step_size_s"_a = s.last_step_size, "current_time_s"_a = s.current_time,
+                  "last_order"_a = s.last_order, "restarts"_a = s.restarts);
 }
 
 py::dict metrics_dict(const EhssRunResult& r) {
-  py::dict d;
-  d["max_abs_error_m"] = r.max_abs_error_m;
-  d["rms_error_m"] = r.rms_error_m;
-  d["final_abs_error_m"] = r.final_abs_error_m;
-  d["peak_abs_u_m"] = r.peak_abs_u_m;
-  d["peak_abs_load_pressure_pa"] = r.peak_abs_load_pressure_pa;
-  d["settling_time_s"] = real_or_none(r.settling_time_s);
-  d["rms_error_after_2s_m"] = real_or_none(r.rms_error_after_2s_m);
-  d["rows"] = r.rows;
-  d["wall_time_s"] = r.wall_time_s;
-  d["generated_law"] = r.generated_law;
-  return d;
+  return py::dict("max_abs_error_m"_a = r.max_abs_error_m, "rms_error_m"_a = r.rms_error_m,
+                  "final_abs_error_m"_a = r.final_abs_error_m, "peak_abs_u_m"_a = r.peak_abs_u_m,
+                  "peak_abs_load_pressure_pa"_a = r.peak_abs_load_pressure_pa,
+                  "settling_time_s"_a = real_or_none(r.settling_time_s),
+                  "rms_error_after_2s_m"_a = real_or_none(r.rms_error_after_2s_m), "rows"_a = r.rows,
+                  "wall_time_s"_a = r.wall_time_s, "generated_law"_a = r.generated_law);
 }
 
 py::dict modes_dict(const std::vector<EhssModeSample>& modes) {
@@ -205,14 +195,9 @@ py::dict run_simulation(const EhssRunOptions& options, const StopToken* stop) {
   out["statistics"] = statistics_dict(result.outcome.statistics);
   out["modes"] = options.modes ? py::object(modes_dict(result.modes)) : py::object(py::none());
   py::dict estimates;  // the modular design's identified parameters at the end
-  for (const auto& e : result.estimates) {
-    py::dict entry;
-    entry["value"] = e.value;
-    entry["sd"] = e.sd;
-    entry["truth"] = e.truth;
-    entry["at_bound"] = e.at_bound;
-    estimates[py::str(e.name)] = entry;
-  }
+  for (const auto& e : result.estimates)
+    estimates[py::str(e.name)] =
+        py::dict("value"_a = e.value, "sd"_a = e.sd, "truth"_a = e.truth, "at_bound"_a = e.at_bound);
   out["estimates"] = estimates;
   return out;
 }
@@ -220,19 +205,13 @@ py::dict run_simulation(const EhssRunOptions& options, const StopToken* stop) {
 const char* case_name(EhssCase c) { return c == EhssCase::step ? "step" : "sine"; }
 
 py::dict parameters_dict(const backstep::ehss::PhysicalParameters& p) {
-  py::dict d;
-  d["ram_area_m2"] = p.ram_area_m2;
-  d["total_volume_m3"] = p.total_volume_m3;
-  d["bulk_modulus_pa"] = p.bulk_modulus_pa;
-  d["leakage_m3_per_s_pa"] = p.leakage_m3_per_s_pa;
-  d["flow_gain_m2_per_s_sqrt_pa"] = p.flow_gain_m2_per_s_sqrt_pa;
-  d["supply_pressure_pa"] = p.supply_pressure_pa;
-  d["mass_kg"] = p.mass_kg;
-  d["valve_frequency_rad_s"] = p.valve_frequency_rad_s;
-  d["valve_damping"] = p.valve_damping;
-  d["friction_position_n_per_m2"] = p.friction_position_n_per_m2;
-  d["friction_velocity_n_s2_per_m2"] = p.friction_velocity_n_s2_per_m2;
-  return d;
+  return py::dict("ram_area_m2"_a = p.ram_area_m2, "total_volume_m3"_a = p.total_volume_m3,
+                  "bulk_modulus_pa"_a = p.bulk_modulus_pa, "leakage_m3_per_s_pa"_a = p.leakage_m3_per_s_pa,
+                  "flow_gain_m2_per_s_sqrt_pa"_a = p.flow_gain_m2_per_s_sqrt_pa,
+                  "supply_pressure_pa"_a = p.supply_pressure_pa, "mass_kg"_a = p.mass_kg,
+                  "valve_frequency_rad_s"_a = p.valve_frequency_rad_s, "valve_damping"_a = p.valve_damping,
+                  "friction_position_n_per_m2"_a = p.friction_position_n_per_m2,
+                  "friction_velocity_n_s2_per_m2"_a = p.friction_velocity_n_s2_per_m2);
 }
 
 // A study run as one table row: the columns of ehss_sim study's summary.csv (metrics at full
@@ -358,14 +337,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("parameter_sets", [] {
     const auto table = backstep::ehss::PhysicalParameters::thesis_table_4_2();
     const backstep::ehss::Scaling scaling;
-    py::dict sets;
-    sets["table_4_2"] = parameters_dict(table);
-    sets["nominal"] = parameters_dict(table.nominal());
-    py::dict per_unit;
-    per_unit["length_m"] = scaling.length_m;
-    per_unit["spool_m"] = scaling.spool_m;
-    per_unit["rate_rad_s"] = scaling.rate_rad_s;
-    sets["scaling"] = per_unit;
-    return sets;
+    return py::dict("table_4_2"_a = parameters_dict(table), "nominal"_a = parameters_dict(table.nominal()),
+                    "scaling"_a = py::dict("length_m"_a = scaling.length_m, "spool_m"_a = scaling.spool_m,
+                                           "rate_rad_s"_a = scaling.rate_rad_s));
   });
 }

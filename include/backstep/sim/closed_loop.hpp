@@ -10,6 +10,8 @@
 
 #include <Eigen/Core>
 
+#include "backstep/controller_types.hpp"
+
 namespace backstep::sim {
 
 /// `Controller`: anything with the interface of TuningFunctionController (evaluate, gains).
@@ -17,14 +19,9 @@ namespace backstep::sim {
 template <class Controller, class PlantField>
 class ClosedLoop {
  public:
-  static constexpr int n = Controller::n;
-  static constexpr int q = Controller::q;
-  static constexpr int r = Controller::r;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
   static constexpr int kStates = n + q + r + 1;
   using Vector = Eigen::Matrix<double, kStates, 1>;
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
 
   struct Unpacked {
     StateVector x;

@@ -23,6 +23,8 @@
 #include <Eigen/Eigenvalues>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "backstep/controller_types.hpp"
+
 namespace backstep::sim {
 
 struct ModeAnalysis {
@@ -108,13 +110,8 @@ ModeAnalysis linearized_modes(const Loop& loop, double t, const typename Loop::V
 template <class Controller, class PlantField>
 class SampledLinearization {
  public:
-  static constexpr int n = Controller::n;
-  static constexpr int q = Controller::q;
-  static constexpr int r = Controller::r;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
   static constexpr int m = n + q + r;  // x | Θ̂ | ϱ̂
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
 
   /// Difference-quotient steps: relative_step·max(1, |x_j|) in x, relative_step·|p_j| in the
   /// estimates (their sizes differ by decades).

@@ -6,6 +6,7 @@
 
 #include <utility>
 
+#include "backstep/controller_types.hpp"
 #include "backstep/sim/kalman_filter.hpp"
 #include "backstep/sim/sampled_controller.hpp"
 #include "backstep/strict_feedback.hpp"
@@ -16,13 +17,12 @@ namespace backstep::sim {
 template <class Controller>
 class ObservedSampledController {
  public:
+  using Sampled = SampledTuningController<Controller>;  // what it feeds the filtered state
   using Plant = typename Controller::PlantDescription;
   using Filter = StrictFeedbackKalmanFilter<Plant>;
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
 
-  ObservedSampledController(SampledTuningController<Controller> controller, Filter filter)
+  ObservedSampledController(Sampled controller, Filter filter)
       : controller_(std::move(controller)), filter_(std::move(filter)) {}
 
   double sample(double t, const StateVector& measured) {
@@ -35,13 +35,13 @@ class ObservedSampledController {
   /// Q's integrand at the true state (as SampledTuningController).
   double dissipation_rate(double t, const StateVector& x) const { return controller_.dissipation_rate(t, x); }
 
-  const SampledTuningController<Controller>& controller() const { return controller_; }
+  const Sampled& controller() const { return controller_; }
   const Filter& filter() const { return filter_; }
   const ThetaVector& theta_hat() const { return controller_.theta_hat(); }
   const RhoVector& rho_hat() const { return controller_.rho_hat(); }
 
  private:
-  SampledTuningController<Controller> controller_;
+  Sampled controller_;
   Filter filter_;
 };
 

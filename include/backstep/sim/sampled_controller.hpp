@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 
+#include "backstep/controller_types.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep::sim {
@@ -51,12 +52,7 @@ double held_dissipation_rate(const Controller& controller, const typename Contro
 template <class Controller>
 class SampledTuningController {
  public:
-  static constexpr int n = Controller::n;
-  static constexpr int q = Controller::q;
-  static constexpr int r = Controller::r;
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
   using Output = typename Controller::Output;
 
   /// Throws std::invalid_argument for a period that is not positive and finite or initial

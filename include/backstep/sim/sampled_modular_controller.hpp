@@ -27,6 +27,7 @@
 
 #include <Eigen/Core>
 
+#include "backstep/controller_types.hpp"
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/sim/command_hold.hpp"
 #include "backstep/sim/kalman_filter.hpp"
@@ -43,12 +44,7 @@ class SampledModularController {
   using Plant = typename Controller::PlantDescription;
   using Identifier = ParameterIdentifier<Plant>;
   using Filter = StrictFeedbackKalmanFilter<Plant>;
-  static constexpr int n = Controller::n;
-  static constexpr int q = Controller::q;
-  static constexpr int r = Controller::r;
-  using StateVector = typename Controller::StateVector;
-  using ThetaVector = typename Controller::ThetaVector;
-  using RhoVector = typename Controller::RhoVector;
+  BACKSTEP_CONTROLLER_TYPES(Controller);
   using Output = typename Controller::Output;
 
   /// `sampling`: the loop's options (SampledDataLoop applies the command computed at sample k
