@@ -818,81 +818,48 @@ Dual<T, N> chain(const Dual<T, N>& a, const T& f, const T& df) {
 }
 }  // namespace detail
 
-template <class T, int N>
-Dual<T, N> sqrt(const Dual<T, N>& a) {
-  using std::sqrt;
-  const T s = sqrt(a.v);
-  return detail::chain(a, s, T(0.5) / s);
-}
-template <class T, int N>
-Dual<T, N> cbrt(const Dual<T, N>& a) {
-  using std::cbrt;
-  const T c = cbrt(a.v);
-  return detail::chain(a, c, T(1) / (T(3) * c * c));
-}
-template <class T, int N>
-Dual<T, N> exp(const Dual<T, N>& a) {
-  using std::exp;
-  const T e = exp(a.v);
-  return detail::chain(a, e, e);
-}
-template <class T, int N>
-Dual<T, N> expm1(const Dual<T, N>& a) {
-  using std::exp;
-  using std::expm1;
-  return detail::chain(a, expm1(a.v), exp(a.v));
-}
-template <class T, int N>
-Dual<T, N> log(const Dual<T, N>& a) {
-  using std::log;
-  return detail::chain(a, log(a.v), T(1) / a.v);
-}
-template <class T, int N>
-Dual<T, N> log1p(const Dual<T, N>& a) {
-  using std::log1p;
-  return detail::chain(a, log1p(a.v), T(1) / (T(1) + a.v));
-}
-template <class T, int N>
-Dual<T, N> sin(const Dual<T, N>& a) {
-  using std::cos;
-  using std::sin;
-  return detail::chain(a, sin(a.v), cos(a.v));
-}
-template <class T, int N>
-Dual<T, N> cos(const Dual<T, N>& a) {
-  using std::cos;
-  using std::sin;
-  return detail::chain(a, cos(a.v), -sin(a.v));
-}
-template <class T, int N>
-Dual<T, N> tan(const Dual<T, N>& a) {
-  using std::tan;
-  const T t = tan(a.v);
-  return detail::chain(a, t, T(1) + t * t);
-}
-template <class T, int N>
-Dual<T, N> atan(const Dual<T, N>& a) {
-  using std::atan;
-  return detail::chain(a, atan(a.v), T(1) / (T(1) + a.v * a.v));
-}
-template <class T, int N>
-Dual<T, N> sinh(const Dual<T, N>& a) {
-  using std::cosh;
-  using std::sinh;
-  return detail::chain(a, sinh(a.v), cosh(a.v));
-}
-template <class T, int N>
-Dual<T, N> cosh(const Dual<T, N>& a) {
-  using std::cosh;
-  using std::sinh;
-  return detail::chain(a, cosh(a.v), sinh(a.v));
-}
-template <class T, int N>
-Dual<T, N> tanh(const Dual<T, N>& a) {
-  using std::tanh;
-  const T t = tanh(a.v);
-  return detail::chain(a, t, T(1) - t * t);
-}
+namespace detail::elementary {
+// What the functions below call on a double; for a nested dual, ordinary lookup finds this
+// file's own overloads.
+using std::atan;
+using std::cbrt;
+using std::cos;
+using std::cosh;
+using std::exp;
+using std::expm1;
+using std::log;
+using std::log1p;
+using std::sin;
+using std::sinh;
+using std::sqrt;
+using std::tan;
+using std::tanh;
+}  // namespace detail::elementary
+
+// The elementary functions of one argument, r = f(a) with r' = f'(a)·a', one line each: in the
+// derivative, `x` is a's value and `f` the function's value there.
+#define BACKSTEP_DUAL_UNARY(NAME, DERIVATIVE) \
+  template <class T, int N>                   \
+  Dual<T, N> NAME(const Dual<T, N>& a) {      \
+    using namespace detail::elementary;       \
+    const T& x = a.v;                         \
+    const T f = NAME(x);                      \
+    return detail::chain(a, f, DERIVATIVE);   \
+  }
+BACKSTEP_DUAL_UNARY(sqrt, T(0.5) / f)
+BACKSTEP_DUAL_UNARY(cbrt, T(1) / (T(3) * f * f))
+BACKSTEP_DUAL_UNARY(exp, f)
+BACKSTEP_DUAL_UNARY(expm1, exp(x))
+BACKSTEP_DUAL_UNARY(log, T(1) / x)
+BACKSTEP_DUAL_UNARY(log1p, T(1) / (T(1) + x))
+BACKSTEP_DUAL_UNARY(sin, cos(x))
+BACKSTEP_DUAL_UNARY(cos, -sin(x))
+BACKSTEP_DUAL_UNARY(tan, T(1) + f * f)
+BACKSTEP_DUAL_UNARY(atan, T(1) / (T(1) + x * x))
+BACKSTEP_DUAL_UNARY(sinh, cosh(x))
+BACKSTEP_DUAL_UNARY(cosh, sinh(x))
+BACKSTEP_DUAL_UNARY(tanh, T(1) - f * f)
+#undef BACKSTEP_DUAL_UNARY
 namespace detail {
 // 1 - x², valued as (1 - x)(1 + x) (exact near |x| = 1) with derivative -2x (exact near 0,
 // where (1 - x)(1 + x) differentiated would lose -2x to 1 ± x rounding to 1).
@@ -973,6 +940,25 @@ Dual<T, N> fmax(const Dual<T, N>& a, const Dual<T, N>& b) {
   return (b > a || isnan(value_of(a))) ? b : a;
 }
 
+namespace detail {
+/// r.d = ca·a.d + cb·b.d in every direction a or b holds, and r holds those: the chain rule of
+/// r = f(a, b) with ∂f/∂a = ca, ∂f/∂b = cb (a's term first, so that the sum's rounding is fixed).
+template <class T, int N>
+void set_binary_partials(Dual<T, N>& r, const T& ca, const Dual<T, N>& a, const T& cb, const Dual<T, N>& b) {
+  using D = Dual<T, N>;
+  const auto ma = a.held_directions(), mb = b.held_directions();
+  for_each_direction<D>(ma | mb, [&](int k) {
+    if (!holds<D>(ma, k)) {
+      assign_product(r.d[k], cb, b.d[k]);
+    } else {
+      assign_product(r.d[k], ca, a.d[k]);
+      if (holds<D>(mb, k)) add_product(r.d[k], cb, b.d[k]);
+    }
+  });
+  r.set_held_directions(ma | mb, a.allowed_directions() & b.allowed_directions());
+}
+}  // namespace detail
+
 /// a^b. The value is std::pow's everywhere (0^0 = 1, negative bases with integer exponents);
 /// a direction along which a (or b) has a zero derivative gets no term from it, so that the
 /// partials' infinities and NaNs at the edges stay out of directions that do not move them:
@@ -1028,21 +1014,10 @@ template <class T, int N>
 Dual<T, N> atan2(const Dual<T, N>& y, const Dual<T, N>& x) {
   using std::atan2;
   using std::hypot;
-  using D = Dual<T, N>;
-  D r;
+  Dual<T, N> r;
   r.v = atan2(y.v, x.v);
   const T h = hypot(x.v, y.v);
-  const T dy = (x.v / h) / h, dx = -((y.v / h) / h);
-  const auto my = y.held_directions(), mx = x.held_directions();
-  detail::for_each_direction<D>(my | mx, [&](int k) {
-    if (!detail::holds<D>(mx, k)) {
-      detail::assign_product(r.d[k], dy, y.d[k]);
-    } else {
-      detail::assign_product(r.d[k], dx, x.d[k]);
-      if (detail::holds<D>(my, k)) detail::add_product(r.d[k], dy, y.d[k]);
-    }
-  });
-  r.set_held_directions(my | mx, y.allowed_directions() & x.allowed_directions());
+  detail::set_binary_partials(r, -((y.v / h) / h), x, (x.v / h) / h, y);
   return r;
 }
 /// √(x² + y²) without over- or underflow: the value is std::hypot's and the partials x/h, y/h
@@ -1063,17 +1038,7 @@ Dual<T, N> hypot(const Dual<T, N>& x, const Dual<T, N>& y) {
     }
     return r;
   }
-  const T cx = x.v / r.v, cy = y.v / r.v;
-  const auto mx = x.held_directions(), my = y.held_directions();
-  detail::for_each_direction<D>(mx | my, [&](int k) {
-    if (!detail::holds<D>(mx, k)) {
-      detail::assign_product(r.d[k], cy, y.d[k]);
-    } else {
-      detail::assign_product(r.d[k], cx, x.d[k]);
-      if (detail::holds<D>(my, k)) detail::add_product(r.d[k], cy, y.d[k]);
-    }
-  });
-  r.set_held_directions(mx | my, x.allowed_directions() & y.allowed_directions());
+  detail::set_binary_partials(r, x.v / r.v, x, y.v / r.v, y);
   return r;
 }
 
