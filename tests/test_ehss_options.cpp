@@ -166,7 +166,7 @@ INSTANTIATE_TEST_SUITE_P(
         Refusal{"atolSubnormal", [](EhssRunOptions& o) { give(o, "atol", 1e-320); }, "atol", "out of range"},
         Refusal{"outputStepLong", [](EhssRunOptions& o) { give(o, "output_step", 0.5); }, "output-step", "duration",
                 [](EhssScenario& s) { s.simulation.output_step_s = 0.5; }},
-        Refusal{"maxSteps0", [](EhssRunOptions& o) { give(o, "max_steps", 0LL); }, "max-steps", "from 1 to"},
+        Refusal{"maxSteps0", [](EhssRunOptions& o) { give(o, "max_steps", 0LL); }, "max-steps", "must be a positive integer, got 0"},
         Refusal{"maxStepsReal", [](EhssRunOptions& o) { give(o, "max_steps", 1.5); }, "max-steps",
                 "expected an integer"},
         Refusal{"maxRows0", [](EhssRunOptions& o) { o.max_rows = 0; }, "max-rows", "from 1 to"},

@@ -78,8 +78,7 @@ bool looks_like_flag(const std::string& text) { return text.rfind("--", 0) == 0;
 // A decimal integer in [lo, hi] (unsigned: up to 2^64 - 1 when hi is given as such).
 CLI::Validator integer_in(long long lo, unsigned long long hi) {
   const bool positive = lo == 1 && hi == static_cast<unsigned long long>(LLONG_MAX);
-  const std::string range =
-      positive ? "a positive integer" : "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
+  const std::string range = backstep::scenarios::ehss_integer_range_text(lo, hi);
   return CLI::Validator(
       [lo, hi, range](std::string& text) -> std::string {
         if (looks_like_flag(text)) return missing_value(text);

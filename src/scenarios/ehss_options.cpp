@@ -54,9 +54,7 @@ void apply(const EhssField& field, const EhssFieldInput& input) {
   } else if (const auto* integer = std::get_if<EhssIntegerValue>(&field.value)) {
     const auto* v = std::get_if<long long>(&input);
     if (v == nullptr) refuse("an integer");
-    if (*v < integer->lo || *v > integer->hi)
-      throw EhssOptionError(flag, "must be an integer from " + std::to_string(integer->lo) + " to " +
-                                      std::to_string(integer->hi) + ", got " + std::to_string(*v));
+    if (const auto why = ehss_integer_range_problem(*v, integer->lo, integer->hi)) throw EhssOptionError(flag, *why);
     integer->set(*v);
   } else if (const auto* boolean = std::get_if<EhssBooleanValue>(&field.value)) {
     const auto* v = std::get_if<bool>(&input);
@@ -92,12 +90,9 @@ EhssScenario ehss_scenario_from_options(const EhssRunOptions& o) {
     if (field == nullptr) throw EhssOptionError(keyword, "is not an option of a run");
     apply(*field, input);
   }
-  if (o.max_rows < 1 || o.max_rows > kMaxRowsLimit)
-    throw EhssOptionError("max-rows", "must be an integer from 1 to " + std::to_string(kMaxRowsLimit) + ", got " +
-                                          std::to_string(o.max_rows));
-  if (o.max_samples < 1 || o.max_samples > kMaxSamplesLimit)
-    throw EhssOptionError("max-samples", "must be an integer from 1 to " + std::to_string(kMaxSamplesLimit) +
-                                             ", got " + std::to_string(o.max_samples));
+  if (const auto why = ehss_integer_range_problem(o.max_rows, 1, kMaxRowsLimit)) throw EhssOptionError("max-rows", *why);
+  if (const auto why = ehss_integer_range_problem(o.max_samples, 1, kMaxSamplesLimit))
+    throw EhssOptionError("max-samples", *why);
   if (o.modes) scenario.modes_interval_s = kModesInterval_s;
 
   // Then how they combine, by the rules ehss_sim applies in the same order.

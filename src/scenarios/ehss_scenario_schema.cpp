@@ -76,11 +76,6 @@ std::vector<std::string> split(const std::string& text, char separator) {
   }
 }
 
-std::string integer_range(long long lo, long long hi) {
-  if (lo == 1 && hi == LLONG_MAX) return "a positive integer";
-  return "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
-}
-
 const char* rule_text(EhssRealRule rule) {
   switch (rule) {
     case EhssRealRule::positive: return "must be positive and finite";
@@ -216,7 +211,7 @@ void EhssField::set_text(const std::string& text) const {
       std::copy(values.begin(), values.end(), r.data);
     }
     void operator()(const EhssIntegerValue& i) const {
-      const std::string range = integer_range(i.lo, i.hi);
+      const std::string range = ehss_integer_range_text(i.lo, static_cast<unsigned long long>(i.hi));
       if (!decimal_integer(text)) throw EhssFieldError(key, "must be " + range + ", got '" + text + "'");
       errno = 0;
       const long long v = std::strtoll(text.c_str(), nullptr, 10);
@@ -247,8 +242,9 @@ std::optional<std::string> EhssField::rule_problem() const {
   } else if (const auto* i = std::get_if<EhssIntegerValue>(&value)) {
     const long long v = i->get();
     if (i->is_unsigned && v < 0)  // beyond LLONG_MAX, so beyond every hi
-      return "must be " + integer_range(i->lo, i->hi) + ", got " + std::to_string(static_cast<unsigned long long>(v));
-    if (v < i->lo || v > i->hi) return "must be " + integer_range(i->lo, i->hi) + ", got " + std::to_string(v);
+      return "must be " + ehss_integer_range_text(i->lo, static_cast<unsigned long long>(i->hi)) + ", got " +
+             std::to_string(static_cast<unsigned long long>(v));
+    return ehss_integer_range_problem(v, i->lo, i->hi);
   } else if (const auto* c = std::get_if<EhssChoiceValue>(&value)) {
     const int index = c->get();
     if (index < 0 || index >= static_cast<int>(c->words.size()))
@@ -305,6 +301,17 @@ const char* ehss_flag_of_field(std::string_view key) {
   for (const auto& [field_key, flag] : flags)
     if (field_key == key) return flag.c_str();
   return nullptr;
+}
+
+std::string ehss_integer_range_text(long long lo, unsigned long long hi) {
+  if (lo == 1 && hi == static_cast<unsigned long long>(LLONG_MAX)) return "a positive integer";
+  return "an integer from " + std::to_string(lo) + " to " + std::to_string(hi);
+}
+
+std::optional<std::string> ehss_integer_range_problem(long long value, long long lo, long long hi) {
+  if (value >= lo && value <= hi) return std::nullopt;
+  return "must be " + ehss_integer_range_text(lo, static_cast<unsigned long long>(hi)) + ", got " +
+         std::to_string(value);
 }
 
 }  // namespace backstep::scenarios

@@ -123,4 +123,11 @@ std::variant<double, std::string> parse_ehss_real(const std::string& text);
 /// digits, nothing else (no base prefix, spaces or fraction).
 bool is_ehss_decimal_integer(const std::string& text);
 
+/// How every front end names an integer's range: "a positive integer" for [1, LLONG_MAX], else
+/// "an integer from lo to hi".
+std::string ehss_integer_range_text(long long lo, unsigned long long hi);
+
+/// "must be <range>, got <value>" when `value` lies outside [lo, hi]; nothing inside.
+std::optional<std::string> ehss_integer_range_problem(long long value, long long lo, long long hi);
+
 }  // namespace backstep::scenarios
