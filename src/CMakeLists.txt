@@ -1,14 +1,17 @@
 # backstep::ehss_simulation: the EHSS scenario runner, compiled once for the front ends.
-# The runner, one file per concern (the fields, the rules, what the runs share, the adaptive controller's
-# runs, PID's); the benchmark compiles the same files itself (bench/CMakeLists.txt).
+# The runner, one file per concern (the fields, the rules, the run's parts, what the runs share,
+# the adaptive controller's runs, PID's); the benchmark compiles the same files itself
+# (bench/CMakeLists.txt).
 set(backstep_ehss_runner_sources
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_simulation.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_schema.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_fields.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_scenario_rules.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_parts.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_runner.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_adaptive.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_pid.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_run_pid.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/ehss_units.cpp)
 set(backstep_ehss_runner_sources ${backstep_ehss_runner_sources} PARENT_SCOPE)
 add_library(backstep_ehss_simulation STATIC ${backstep_ehss_runner_sources} scenarios/ehss_study.cpp
   scenarios/ehss_study_tables.cpp

@@ -37,6 +37,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 endif()
 if(TARGET backstep_ehss_simulation)
   backstep_add_test(test_ehss_simulation LIBS backstep::ehss_simulation)
+  backstep_add_test(test_ehss_units LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_study LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_integrators LIBS backstep::ehss_simulation)
   backstep_add_test(test_ehss_options LIBS backstep::ehss_simulation)
@@ -113,3 +114,16 @@ add_test(NAME InstalledPackage.ConsumerProjectBuildsAndRuns
                  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+
+# The layering of include/backstep (docs/architecture.md): no header includes a layer above its
+# own; and the check itself refuses a generic header that names the application.
+add_test(NAME Architecture.NoHeaderIncludesALayerAboveItsOwn
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+set_tests_properties(Architecture.NoHeaderIncludesALayerAboveItsOwn PROPERTIES
+  PASS_REGULAR_EXPRESSION "every one within its layer")
+add_test(NAME Architecture.TheLayerCheckRefusesAGenericHeaderNamingTheApplication
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/fixtures/climbing_include
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+set_tests_properties(Architecture.TheLayerCheckRefusesAGenericHeaderNamingTheApplication PROPERTIES
+  PASS_REGULAR_EXPRESSION "sim/climbs.hpp \\(sim\\): includes backstep/ehss/model.hpp \\(ehss\\)")

@@ -91,8 +91,8 @@ class SampledPid {
 // Rows of the PID's trace: t, y_r, x, u, e, ∫e (and the sampled columns).
 class PidRowWriter {
  public:
-  PidRowWriter(const EhssScenario& s, sim::TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
-      : rows_(s, trace_columns(s, ehss_pid_trace_columns()), sink, result, metrics) {}
+  PidRowWriter(const RunParts& parts, sim::TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
+      : rows_(parts, sink, result, metrics) {}
   std::size_t write(double t, double reference_m, const ehss::PhysicalState& x, double u_m,
                     double integral_m_s) {
     std::size_t k = rows_.write_plant(t, reference_m, x, u_m);
@@ -108,14 +108,15 @@ class PidRowWriter {
 
 }  // namespace
 
-EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
-                      const AnyReference& reference, sim::TraceSink& sink) {
+EhssRunResult run_pid(const RunParts& parts, sim::TraceSink& sink) {
+  const ControllerModel& model = parts.model;
+  const AnyReference& reference = parts.reference;
   EhssRunResult result;
-  RunMetrics metrics(s);
-  PidRowWriter writer(s, sink, result, metrics);
+  RunMetrics metrics(parts.trace);
+  PidRowWriter writer(parts, sink, result, metrics);
   const double length = model.scaling().length_m;
-  if (!s.sampling.sampled()) {
-    const PidLoop loop(make_plant(s), model, reference, s.pid);
+  if (!parts.sampled) {
+    const PidLoop loop(parts.rig.plant, model, reference, parts.controller.pid);
     auto write_row = [&](double t, const PidLoop::Vector& y) {
       const ehss::PhysicalState x = model.to_physical(y.head<5>());
       const PidLoop::Command c = loop.command(t, x, y);
@@ -123,24 +124,24 @@ EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model,
       writer.finish(t, c.u_m);
     };
     const PidLoop::Vector y0 = PidLoop::Vector::Zero();
-    run_into(result, metrics, [&] { return simulate(loop, y0, s.simulation, write_row); });
+    run_into(result, metrics, [&] { return simulate(loop, y0, parts.simulation, write_row); });
     return result;
   }
-  SampledPid dsp(model, reference, s.pid, 1.0 / s.sampling.sample_rate_hz);
-  auto loop = sim::make_sampled_loop(std::move(dsp), EhssPlantField{make_plant(s), model},
-                                     make_measurement(s, model), make_sampled_options(s, model),
-                                     sampled_state_limit(s, model));
+  const SampledParts& sampled = *parts.sampled;
+  SampledPid dsp(model, reference, parts.controller.pid, sampled.options.sample_period_s);
+  auto loop = sim::make_sampled_loop(std::move(dsp), EhssPlantField{parts.rig.plant, model}, sampled.measurement,
+                                     sampled.options, sampled.state_limit);
   using Loop = decltype(loop);
   auto write_row = [&](const typename Loop::Snapshot& snapshot, const SampledPid& held) {
     const ehss::PhysicalState x = model.to_physical(snapshot.x);
     const double u_m = model.spool_command_m(snapshot.applied_command);
     const std::size_t k = writer.write(snapshot.t, reference(snapshot.t) * length, x, u_m, held.integral_m_s());
     write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
-                          model.to_physical(snapshot.measured), s.sampling.sensors);
+                          model.to_physical(snapshot.measured), parts.trace.sensors);
     writer.finish(snapshot.t, u_m);
   };
   const ControllerModel::State x0 = ControllerModel::State::Zero();
-  run_into(result, metrics, [&] { return loop.run(x0, s.simulation, write_row, [&sink] { sink.poll(); }); });
+  run_into(result, metrics, [&] { return loop.run(x0, parts.simulation, write_row, [&sink] { sink.poll(); }); });
   return result;
 }
 

@@ -1,6 +1,6 @@
-// What the EHSS runners share (a private header of backstep::ehss_simulation): the limits and
-// sensors a scenario gives its loop, the trace's rows and the run's metrics, and the runners of
-// each kind of run.
+// What the EHSS runners share (a private header of backstep::ehss_simulation): the runners of
+// each kind of run, which take a scenario's parts (ehss_run_parts.hpp), the trace's rows and the
+// run's metrics.
 #pragma once
 
 #include <algorithm>
@@ -26,57 +26,32 @@
 #include "backstep/sim/metrics.hpp"
 #include "backstep/sim/sampled_loop.hpp"
 #include "ehss_identifier.hpp"
-#include "ehss_scenario_queries.hpp"
+#include "ehss_run_parts.hpp"
 
 namespace backstep::scenarios::runner {
 
 using ehss::ControllerModel;
 using GenericController = EhssGenericController;
 
-// ---- The runners (ehss_run_adaptive.cpp, ehss_run_pid.cpp) ----
+// ---- The runners (ehss_run_adaptive.cpp, ehss_run_pid.cpp), of a scenario's parts ----
 
-EhssRunResult run_continuous(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                             const GenericController& generic, sim::TraceSink& sink);
-EhssRunResult run_continuous(const EhssScenario& s, const ehss::FastController& controller,
-                             const ControllerModel& model, const GenericController& generic, sim::TraceSink& sink);
-EhssRunResult run_sampled(const EhssScenario& s, const GenericController& controller, const ControllerModel& model,
-                          const GenericController& generic, sim::TraceSink& sink);
-EhssRunResult run_sampled(const EhssScenario& s, const ehss::FastController& controller, const ControllerModel& model,
-                          const GenericController& generic, sim::TraceSink& sink);
-EhssRunResult run_pid(const EhssScenario& s, const ControllerModel& model, const AnyReference& reference,
-                      sim::TraceSink& sink);
+/// `Controller`: GenericController or ehss::FastController (instantiated in ehss_run_adaptive.cpp).
+template <class Controller>
+EhssRunResult run_continuous(const RunParts& parts, const Controller& controller, const GenericController& generic,
+                             sim::TraceSink& sink);
+template <class Controller>
+EhssRunResult run_sampled(const RunParts& parts, const Controller& controller, const GenericController& generic,
+                          sim::TraceSink& sink);
+EhssRunResult run_pid(const RunParts& parts, sim::TraceSink& sink);
 
-// ---- What a scenario gives its loop (ehss_runner.cpp) ----
-
-/// The spool command limit of a continuous run, in the model's units (+∞: none).
-double command_limit_model(const EhssScenario& s, const ControllerModel& model);
-/// The limit (m; +∞ = none) a sampled loop puts on every command: the scenario's and, for the
-/// modular design, the stroke (its anti-windup).
-double loop_command_limit_m(const EhssScenario& s);
-/// The limit of the spool command the plant receives (m; +∞ = none): the loop's, and PID's own.
-double applied_command_limit_m(const EhssScenario& s);
 /// Stops a run whose loop has gone unstable, with the reason (docs/cli.md, "Trace columns").
 void check_divergence(double t, double error_m, double load_pressure_pa, double supply_pressure_pa);
-/// The resolution of each sensor (0: none), in the controller's per-unit coordinates.
-ControllerModel::State sensor_quanta(const EhssScenario& s, const ControllerModel& model);
-/// The sensors of a sampled run, in the controller's per-unit coordinates.
-sim::MeasurementModel<5> make_measurement(const EhssScenario& s, const ControllerModel& model);
-sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const ControllerModel& model);
-/// |x̄| limits of a sampled run: the load pressure's divergence bound.
-ControllerModel::State sampled_state_limit(const EhssScenario& s, const ControllerModel& model);
-/// The Kalman filter of the robust and modular designs and of a run with a sensor missing: the
-/// controller's own model, the sensors' σ (the default noise's when the run has none, so that
-/// the filter's gains do not depend on the scenario).
-sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario& s, const ControllerModel& model);
 EhssModeSample mode_sample(double t, const sim::ModeAnalysis& analysis);
 
 // ---- The trace ----
 
 /// Throws naming the first non-finite value of a row: no NaN reaches a trace.
 void check_finite(const std::vector<double>& row, const std::vector<std::string>& columns, double t);
-/// A run's columns: `columns`, and when sampled the measurements its sensors take (and, for the
-/// modular design, the identified parameters' σ).
-std::vector<std::string> trace_columns(const EhssScenario& s, std::vector<std::string> columns);
 /// Columns every EHSS row starts with: t, y_r, the plant state (SI), u, e. Returns the next one.
 std::size_t write_plant_columns(std::vector<double>& row, double t, double reference_m,
                                 const ehss::PhysicalState& x, double u_m);
@@ -103,23 +78,21 @@ void write_identifier_columns(std::vector<double>& row, std::size_t k, const Dsp
 
 // ϑ's final values with σ and the rig's true values.
 template <class Dsp>
-std::vector<EhssEstimateSummary> estimate_summaries(const Dsp& dsp, const EhssScenario& s, const ControllerModel& model) {
+std::vector<EhssEstimateSummary> estimate_summaries(const Dsp& dsp, const RigParts& rig) {
   if constexpr (has_identifier<Dsp>::value) {
-    const ControllerModel::Parameters truth = model.parameters_of(s.plant_parameters);
+    const ControllerModel::Parameters& truth = rig.true_parameters;
     Eigen::Matrix<double, 9, 1> true_values;
     true_values << truth.theta, truth.b;
     return detail::ehss_estimate_summaries(dsp.identifier(), true_values);
   } else {
-    (void)dsp, (void)s, (void)model;
+    (void)dsp, (void)rig;
     return {};
   }
 }
 
 class RunMetrics {
  public:
-  explicit RunMetrics(const EhssScenario& s)
-      : all_(s.reference_case == EhssCase::step ? 0.02 * kStepHeight_m
-                                                : std::numeric_limits<double>::quiet_NaN()) {}
+  explicit RunMetrics(const TraceParts& trace) : all_(trace.settle_band_m) {}
   void add(double t, double e) {
     all_.add(t, e);
     if (t >= 2.0) after_2s_.add(t, e);
@@ -152,10 +125,9 @@ void run_into(EhssRunResult& result, const RunMetrics& metrics, Run&& run) {
 // kept, a diverging run stopped. The columns every EHSS row starts with are written here.
 class RowWriter {
  public:
-  RowWriter(const EhssScenario& s, std::vector<std::string> columns, sim::TraceSink& sink,
-            EhssRunResult& result, RunMetrics& metrics)
-      : s_(s), sink_(sink), result_(result), metrics_(metrics), columns_(std::move(columns)),
-        row_(columns_.size()), command_limit_m_(applied_command_limit_m(s)) {
+  RowWriter(const RunParts& parts, sim::TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
+      : sink_(sink), result_(result), metrics_(metrics), columns_(parts.trace.columns), row_(columns_.size()),
+        command_limit_m_(parts.trace.applied_command_limit_m), supply_pressure_pa_(parts.rig.supply_pressure_pa) {
     sink_.header(columns_);
   }
   /// t, y_r, the plant state (SI), u, e; returns the index of the next column.
@@ -176,7 +148,7 @@ class RowWriter {
     if (!at_limit) saturated_since_s_ = std::numeric_limits<double>::quiet_NaN();
     else if (std::isnan(saturated_since_s_)) saturated_since_s_ = t;
     if (at_limit && std::abs(last_error_m_) > kDivergedTrackingError_m &&
-        std::abs(last_load_pressure_pa_) < kDivergedLoadPressureFraction * s_.plant_parameters.supply_pressure_pa) {
+        std::abs(last_load_pressure_pa_) < kDivergedLoadPressureFraction * supply_pressure_pa_) {
       std::ostringstream message;
       message << "saturated: |e| = " << std::abs(last_error_m_) << " m exceeds " << kDivergedTrackingError_m
               << " m at t = " << t << " s with the spool command at its limit (" << command_limit_m_
@@ -185,12 +157,11 @@ class RowWriter {
               << std::abs(last_load_pressure_pa_) << " Pa)";
       throw std::runtime_error(message.str());
     }
-    check_divergence(t, last_error_m_, last_load_pressure_pa_, s_.plant_parameters.supply_pressure_pa);
+    check_divergence(t, last_error_m_, last_load_pressure_pa_, supply_pressure_pa_);
   }
   std::vector<double>& row() { return row_; }
 
  private:
-  const EhssScenario& s_;
   sim::TraceSink& sink_;
   EhssRunResult& result_;
   RunMetrics& metrics_;
@@ -199,6 +170,7 @@ class RowWriter {
   double last_error_m_ = 0.0;
   double last_load_pressure_pa_ = 0.0;
   double command_limit_m_;
+  double supply_pressure_pa_;
   double saturated_since_s_ = std::numeric_limits<double>::quiet_NaN();
 };
 
@@ -207,13 +179,12 @@ class RowWriter {
 template <class Controller>
 class AdaptiveRowWriter {
  public:
-  AdaptiveRowWriter(const EhssScenario& s, const Controller& controller, const ControllerModel& model,
-                    const GenericController& generic, sim::TraceSink& sink, EhssRunResult& result,
-                    RunMetrics& metrics)
-      : controller_(controller), model_(model), supply_pressure_pa_(s.plant_parameters.supply_pressure_pa),
-        rows_(s, trace_columns(s, ehss_trace_columns()), sink, result, metrics) {
+  AdaptiveRowWriter(const RunParts& parts, const Controller& controller, const GenericController& generic,
+                    sim::TraceSink& sink, EhssRunResult& result, RunMetrics& metrics)
+      : controller_(controller), model_(parts.model), supply_pressure_pa_(parts.rig.supply_pressure_pa),
+        rows_(parts, sink, result, metrics) {
     // V needs the true parameters (in the model's coordinates) and Γ positive definite.
-    if (s.gamma > 0.0 && s.design != EhssDesign::modular) lyapunov_.emplace(generic, model.parameters_of(s.plant_parameters));
+    if (parts.controller.lyapunov_trace) lyapunov_.emplace(generic, parts.rig.true_parameters);
   }
 
   /// One row; u_m is the applied spool command. Returns the index of the next column.

@@ -1,4 +1,4 @@
-// Questions about an EHSS scenario the rules and the runners both ask (a private header of
+// Questions about an EHSS scenario the rules and the run's assembly both ask (a private header of
 // backstep::ehss_simulation).
 #pragma once
 

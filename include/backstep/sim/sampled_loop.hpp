@@ -67,6 +67,17 @@ struct SampledDataOptions {
   }
 };
 
+/// The ARKODE options of a sampled loop's pieces: the method and order of `options`, the
+/// tolerances and step limits of `cvode` (SimulationOptions::cvode).
+inline ArkodeOptions piece_arkode_options(const SampledDataOptions& options, const CvodeOptions& cvode) {
+  ArkodeOptions arkode;
+  static_cast<StepControlOptions&>(arkode) = cvode;
+  arkode.stop_time = std::numeric_limits<double>::infinity();
+  arkode.method = options.arkode_method;
+  arkode.order = options.arkode_order;
+  return arkode;
+}
+
 namespace detail {
 template <class Controller, class StateVector, class = void>
 struct has_dissipation_rate : std::false_type {};
@@ -137,7 +148,7 @@ class SampledDataLoop {
       auto integrator = make_cvode_integrator<kStates>(rhs, 0.0, x0, cvode);
       return run_with(integrator, hold, x0, simulation, sink, before_sample);
     }
-    ArkodeOptions arkode = arkode_options_like(simulation.cvode);
+    ArkodeOptions arkode = piece_arkode_options(options_, simulation.cvode);
     arkode.stop_time = h;
     auto integrator = make_arkode_integrator<kStates>(rhs, 0.0, x0, arkode);
     return run_with(integrator, hold, x0, simulation, sink, before_sample);
@@ -152,19 +163,6 @@ class SampledDataLoop {
   const SampledDataOptions& options() const { return options_; }
 
  private:
-  ArkodeOptions arkode_options_like(const CvodeOptions& cvode) const {
-    ArkodeOptions arkode;
-    arkode.method = options_.arkode_method;
-    arkode.order = options_.arkode_order;
-    arkode.relative_tolerance = cvode.relative_tolerance;
-    arkode.absolute_tolerance = cvode.absolute_tolerance;
-    arkode.absolute_tolerances = cvode.absolute_tolerances;
-    arkode.max_steps_per_output = cvode.max_steps_per_output;
-    arkode.max_step_size = cvode.max_step_size;
-    arkode.initial_step_size = cvode.initial_step_size;
-    return arkode;
-  }
-
   // The loop proper; `integrator` (CVODE's or ARKODE's) integrates the plant under the command
   // `hold` applies.
   template <class Integrator, class Sink, class BeforeSample>
