@@ -43,10 +43,12 @@ for module in "${python_packages[@]}"; do
 done
 
 # The Python package (pip install --no-build-isolation . in scripts/test.sh: these are its build
-# requirements; the extension is built in build/ by scripts/build.sh) and its tests: import name,
-# then what pip installs.
+# requirements; the extension is built in build/ by scripts/build.sh) and its tests, and FMPy (the
+# FMI headers the FMUs are built with, and the tests' host of them): import name, then what pip
+# installs.
 python_build_packages=("pybind11 pybind11>=2.12" "scikit_build_core scikit-build-core>=0.10"
-                       "distributed dask[distributed]" "pyarrow pyarrow" "pandas pandas" "pytest pytest")
+                       "distributed dask[distributed]" "pyarrow pyarrow" "pandas pandas" "pytest pytest"
+                       "fmpy fmpy")
 wanted=()
 for entry in "${python_build_packages[@]}"; do
   python3 -c "import ${entry%% *}" 2>/dev/null || wanted+=("${entry#* }")
