@@ -39,6 +39,8 @@ DEFAULT_STUDY_SEED = 20261213
 _UINT64_MAX = 2**64 - 1  # a study's seed (draws are seed + draw)
 _MAX_ROWS_LIMIT = _core.MAX_ROWS_LIMIT
 _MAX_SAMPLES_LIMIT = _core.MAX_SAMPLES_LIMIT
+_DEFAULT_MAX_ROWS = _core.DEFAULT_MAX_ROWS
+_DEFAULT_MAX_SAMPLES = _core.DEFAULT_MAX_SAMPLES
 _MAX_JOBS = 256
 _MAX_DRAWS = 10_000
 
@@ -201,8 +203,8 @@ def _jobs(jobs) -> int:
 def simulate(
     case: str = "step",
     *,
-    max_rows: int = 10_000_000,
-    max_samples: int = 100_000_000,
+    max_rows: int = _DEFAULT_MAX_ROWS,
+    max_samples: int = _DEFAULT_MAX_SAMPLES,
     modes: bool = False,
     as_frame: bool = False,
     **fields,

@@ -282,9 +282,11 @@ std::vector<StudyRun> without_traces(std::vector<StudyRun> runs) {
 PYBIND11_MODULE(_core, m) {
   m.doc() = "backstep's EHSS application, compiled (use the backstep package, not this module)";
   m.attr("__version__") = BACKSTEP_VERSION;
-  // The integer ranges the Python layer converts into (the library checks them again).
+  // The integer ranges the Python layer converts into (the library checks them again), and the
+  // run limits' defaults, ehss_sim's.
   m.attr("MAX_ROWS_LIMIT") = kMaxRowsLimit;
   m.attr("MAX_SAMPLES_LIMIT") = kMaxSamplesLimit;
+  m.attr("DEFAULT_MAX_ROWS") = kDefaultMaxRows;
   m.attr("DEFAULT_MAX_SAMPLES") = kDefaultMaxSamples;
 
   // An option the library refused: args = (option name as ehss_sim spells it, message).

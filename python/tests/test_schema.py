@@ -98,3 +98,14 @@ def test_the_python_scenario_is_the_one_the_command_line_prints(ehss_sim, tmp_pa
                              "--noise", "on", "--gains", "1,2,3,4,5"], tmp_path, stdout=True)
     assert status == 0
     assert ehss.scenario_toml("sine", sample_rate=5000, design="modular", noise=True, gains=(1, 2, 3, 4, 5)) == text
+
+
+@pytest.mark.parametrize("keyword", ["max_rows", "max_samples"])
+def test_the_run_limits_default_as_ehss_sims_flags_do(ehss_sim, tmp_path, keyword):
+    import inspect
+    import re
+    status, text = ehss_sim(["--help"], tmp_path, stdout=True)
+    assert status == 0
+    flag = "--" + keyword.replace("_", "-")
+    cli_default = int(re.search(re.escape(flag) + r" INT:\S*=(\d+)", text).group(1))
+    assert inspect.signature(ehss.simulate).parameters[keyword].default == cli_default
