@@ -101,3 +101,15 @@ if(backstep_have_casadi_peer AND BACKSTEP_BUILD_TESTS)
     backstep::ehss_simulation backstep_casadi_peer backstep_warnings GTest::gtest_main)
   gtest_discover_tests(test_casadi_peer DISCOVERY_TIMEOUT 60 NO_PRETTY_VALUES)
 endif()
+
+# ---- the controller FMU against the library it wraps (with -DBACKSTEP_BUILD_FMUS=ON) ----
+if(TARGET backstep_ehss_controller)
+  add_executable(backstep_bench_fmu bench_fmu.cpp)
+  target_include_directories(backstep_bench_fmu PRIVATE ${BACKSTEP_FMI2_INCLUDE_DIR})
+  target_link_libraries(backstep_bench_fmu PRIVATE backstep::ehss_simulation benchmark::benchmark ${CMAKE_DL_LIBS}
+                                                   backstep_warnings)
+  target_compile_definitions(backstep_bench_fmu PRIVATE
+    BACKSTEP_CONTROLLER_FMU_LIBRARY="$<TARGET_FILE:backstep_ehss_controller>"
+    BACKSTEP_CONTROLLER_FMU_DESCRIPTION="${PROJECT_BINARY_DIR}/fmi/backstep_ehss_controller/modelDescription.xml")
+  add_dependencies(backstep_bench_fmu backstep_ehss_controller_fmu)
+endif()
