@@ -77,16 +77,16 @@ class Unit:
         self.slave.freeInstance()
 
 
-def scenario_parameters(noise):
-    """The scenario both FMUs and ehss_sim run: the modular design at 5 kHz on the nominal rig."""
-    return {"controller.design": "modular", "sampling.sample_rate_hz": SAMPLE_RATE_HZ,
-            "sampling.noise": noise, "sampling.seed": "7"}
+def scenario_parameters(noise, design="modular", integrator="arkode"):
+    """The scenario both FMUs and ehss_sim run: a design at 5 kHz on the nominal rig."""
+    return {"controller.design": design, "sampling.sample_rate_hz": SAMPLE_RATE_HZ,
+            "sampling.noise": noise, "sampling.seed": "7", "sampling.integrator": integrator}
 
 
-def ehss_sim_trace(folder, duration_s, noise, output_step_s):
-    arguments = [str(require(EHSS_SIM)), "--design", "modular", "--sample-rate", str(SAMPLE_RATE_HZ),
+def ehss_sim_trace(folder, duration_s, noise, output_step_s, design="modular", integrator="arkode"):
+    arguments = [str(require(EHSS_SIM)), "--design", design, "--sample-rate", str(SAMPLE_RATE_HZ),
                  "--duration", str(duration_s), "--output-step", repr(output_step_s), "--seed", "7",
-                 "--out", "trace.csv"]
+                 "--integrator", integrator, "--out", "trace.csv"]
     if noise:
         arguments += ["--noise", "on"]
     completed = subprocess.run(arguments, cwd=folder, capture_output=True, text=True, timeout=600)
@@ -95,13 +95,13 @@ def ehss_sim_trace(folder, duration_s, noise, output_step_s):
     return data
 
 
-def closed_loop(folder, duration_s, noise):
+def closed_loop(folder, duration_s, noise, design="modular", integrator="arkode"):
     """A master stepping the plant and the controller FMUs at the sample period: at each point
     the plant's readings go to the controller, whose command goes to the plant's next step."""
     plant = Unit(require(PLANT), folder, "plant")
     controller = Unit(require(CONTROLLER), folder, "controller")
     for unit in (plant, controller):
-        for name, value in scenario_parameters(noise).items():
+        for name, value in scenario_parameters(noise, design, integrator).items():
             unit.set(name, value)
         unit.slave.exitInitializationMode()
     measured = ["x_L_meas", "v_L_meas", "P_L_meas", "x_v_meas", "v_v_meas"]
@@ -170,12 +170,16 @@ def test_the_controller_fmu_runs_in_simulate_fmu():
     assert result["y_r"][-1] > 0.0  # the step's prefiltered reference rises
 
 
-@pytest.mark.parametrize("noise", [False, True], ids=["noise-off", "noise-on"])
-def test_the_fmus_in_a_master_reproduce_ehss_sims_sampled_trace(tmp_path, noise):
+@pytest.mark.parametrize("design, integrator, noise", [
+    ("modular", "arkode", False), ("modular", "arkode", True), ("robust", "cvode", True)],
+    ids=["modular-noise-off", "modular-noise-on", "robust-cvode-noise-on"])
+def test_the_fmus_in_a_master_reproduce_ehss_sims_sampled_trace(tmp_path, design, integrator, noise):
     duration_s = 0.3
-    trace = ehss_sim_trace(tmp_path, duration_s, noise, output_step_s=1e-3)
-    rows = closed_loop(tmp_path, duration_s, noise)
-    assert_matches(trace, rows, SHARED_COLUMNS)
+    trace = ehss_sim_trace(tmp_path, duration_s, noise, 1e-3, design, integrator)
+    rows = closed_loop(tmp_path, duration_s, noise, design, integrator)
+    columns = [c for c in SHARED_COLUMNS if c in trace.dtype.names]  # σ only for the modular design
+    assert len(columns) >= 22
+    assert_matches(trace, rows, columns)
 
 
 def test_the_plant_fmu_driven_by_a_recorded_command_reproduces_the_plants_trajectory(tmp_path):
