@@ -49,8 +49,8 @@ EhssRunResult run_sampled_dsp(const RunParts& parts, const Controller& controlle
     const std::size_t k = writer.write(snapshot.t, snapshot.x, held.theta_hat(), held.rho_hat(),
                                        snapshot.dissipation_integral, u_m);
     const std::size_t next = write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
-                                                   model.to_physical(snapshot.measured), parts.trace.sensors);
-    write_identifier_columns(writer.row(), next, held);
+                                                   model.to_physical(snapshot.measured), sampled.sensors());
+    write_identification(held, writer.row().begin() + static_cast<std::ptrdiff_t>(next));
     writer.finish(snapshot.t, u_m);
     // The modular design's law with the estimates of this moment held: its modes and the
     // largest sample period at which it stays stable (the identifier is stable at any period).

@@ -97,7 +97,6 @@ ControllerParts controller_parts(const EhssScenario& s, const ControllerModel& m
   std::optional<ParameterIdentifier<ControllerModel>> identifier;
   if (modular) identifier.emplace(detail::make_ehss_identifier(s, model));
   return ControllerParts{s.controller_kind,
-                         s.design,
                          s.controller_path,
                          design_gains(s, model),
                          s.pid,
@@ -117,7 +116,7 @@ TraceParts trace_parts(const EhssScenario& s) {
       for (const std::string& column : ehss_modular_columns()) columns.push_back(column);
   }
   const double loop_limit_m = loop_command_limit_m(s);
-  return TraceParts{std::move(columns), s.sampling.sensors,
+  return TraceParts{std::move(columns),
                     s.reference_case == EhssCase::step ? 0.02 * kStepHeight_m : std::numeric_limits<double>::quiet_NaN(),
                     s.controller_kind == EhssControllerKind::pid ? std::min(loop_limit_m, s.pid.spool_limit_m)
                                                                  : loop_limit_m,

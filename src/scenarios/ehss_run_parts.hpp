@@ -34,7 +34,6 @@ struct RigParts {
 /// The controller stack of the design: the law's gains, and what runs beside the law.
 struct ControllerParts {
   EhssControllerKind kind;
-  EhssDesign design;
   ControllerPath path;
   EhssGains gains;             ///< of the tuning-function law (any design)
   PidGains pid;                ///< of the PID baseline
@@ -53,12 +52,13 @@ struct SampledParts {
   sim::MeasurementModel<5> measurement;
   sim::SampledDataOptions options;
   ControllerModel::State state_limit;  ///< |x̄| bounds of the divergence verdict
+  /// The states with a sensor (the measured columns of the trace).
+  const std::array<bool, 5>& sensors() const { return measurement.options().measured; }
 };
 
 /// What the trace writes and how its rows are judged.
 struct TraceParts {
   std::vector<std::string> columns;
-  std::array<bool, 5> sensors;   ///< the measured columns of a sampled run
   double settle_band_m;          ///< |e| of "settled" (NaN: the case does not settle)
   double applied_command_limit_m;  ///< the limit of the command the plant receives (+∞: none)
   double modes_interval_s;       ///< 0: no mode analysis

@@ -137,7 +137,7 @@ EhssRunResult run_pid(const RunParts& parts, sim::TraceSink& sink) {
     const double u_m = model.spool_command_m(snapshot.applied_command);
     const std::size_t k = writer.write(snapshot.t, reference(snapshot.t) * length, x, u_m, held.integral_m_s());
     write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
-                          model.to_physical(snapshot.measured), parts.trace.sensors);
+                          model.to_physical(snapshot.measured), sampled.sensors());
     writer.finish(snapshot.t, u_m);
   };
   const ControllerModel::State x0 = ControllerModel::State::Zero();

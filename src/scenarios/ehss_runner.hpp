@@ -64,15 +64,16 @@ struct has_identifier : std::false_type {};
 template <class Dsp>
 struct has_identifier<Dsp, std::void_t<decltype(std::declval<const Dsp&>().identifier())>> : std::true_type {};
 
-// The modular design's columns: σ of each identified parameter, then b̂5.
-template <class Dsp>
-void write_identifier_columns(std::vector<double>& row, std::size_t k, const Dsp& dsp) {
+// The modular design's identification (its trace columns, the controller unit's report): σ of
+// each identified parameter, then b̂5, written from `out` on; nothing for the other designs.
+template <class Dsp, class Iterator>
+void write_identification(const Dsp& dsp, Iterator out) {
   if constexpr (has_identifier<Dsp>::value) {
     const auto sd = dsp.identifier().standard_deviation();
-    for (Eigen::Index j = 0; j < sd.size(); ++j) row[k++] = sd(j);
-    row[k++] = dsp.identifier().estimate()(sd.size() - 1);
+    for (Eigen::Index j = 0; j < sd.size(); ++j) *out++ = sd(j);
+    *out = dsp.identifier().estimate()(sd.size() - 1);
   } else {
-    (void)row, (void)k, (void)dsp;
+    (void)dsp, (void)out;
   }
 }
 

@@ -54,11 +54,7 @@ class StackOf final : public AnyStack {
   void report_estimates(EhssControllerReport& report) const override {
     for (int j = 0; j < 8; ++j) report.estimates[static_cast<std::size_t>(j)] = dsp_.theta_hat()(j);
     for (int k = 0; k < 3; ++k) report.estimates[static_cast<std::size_t>(8 + k)] = dsp_.rho_hat()(k);
-    if constexpr (runner::has_identifier<Dsp>::value) {
-      const auto sd = dsp_.identifier().standard_deviation();
-      for (int j = 0; j < 9; ++j) report.identification[static_cast<std::size_t>(j)] = sd(j);
-      report.identification[9] = dsp_.identifier().estimate()(8);
-    }
+    runner::write_identification(dsp_, report.identification.begin());
   }
 
  private:
@@ -113,7 +109,7 @@ const EhssControllerReport& EhssControllerUnit::sample(double t, const ehss::Phy
   }
   ehss::PhysicalState read = measured;
   for (int i = 0; i < 5; ++i)
-    if (!s.parts.trace.sensors[static_cast<std::size_t>(i)]) read(i) = std::numeric_limits<double>::quiet_NaN();
+    if (!s.parts.sampled->sensors()[static_cast<std::size_t>(i)]) read(i) = std::numeric_limits<double>::quiet_NaN();
   const ControllerModel& model = s.parts.model;
   const double computed = s.dsp->sample(t_k, model.to_model(read));
   s.hold.push(t_k, computed);
@@ -220,7 +216,7 @@ void EhssPlantUnit::step(double applied_command_m) {
 double EhssPlantUnit::time_s() const { return sample_time(rig_->sample, rig_->period()); }
 const ehss::PhysicalState& EhssPlantUnit::state() const { return rig_->state_si; }
 const ehss::PhysicalState& EhssPlantUnit::measured() const { return rig_->measured_si; }
-const std::array<bool, 5>& EhssPlantUnit::sensors() const { return rig_->parts.trace.sensors; }
+const std::array<bool, 5>& EhssPlantUnit::sensors() const { return rig_->parts.sampled->sensors(); }
 double EhssPlantUnit::sample_period_s() const { return rig_->period(); }
 
 }  // namespace backstep::scenarios
