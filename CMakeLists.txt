@@ -42,6 +42,11 @@ target_compile_features(backstep INTERFACE cxx_std_17)
 target_link_libraries(backstep INTERFACE Eigen3::Eigen)
 # backstep_generate_controller(): the closed-form controller of a plant, generated at build time.
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepGenerateController.cmake)
+# backstep_add_fmu(), backstep_add_controller_fmu(): FMI 2.0 co-simulation FMUs, from the FMI
+# sources in fmi/ (installed with the package).
+set(BACKSTEP_FMI_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/fmi)
+set(BACKSTEP_FMI_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/backstep/fmi)
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepFmu.cmake)
 
 # ---- backstep::sim: closed-loop simulation on SUNDIALS CVODE (header-only, optional) ----
 find_package(SUNDIALS CONFIG QUIET)
@@ -81,13 +86,17 @@ endif()
 set(BACKSTEP_WITH_SIM ${SUNDIALS_FOUND})
 configure_package_config_file(cmake/backstepConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep
+  PATH_VARS BACKSTEP_FMI_INSTALL_DIR)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersion.cmake
   COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/backstepConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/backstepConfigVersion.cmake
               ${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepGenerateController.cmake
+              ${CMAKE_CURRENT_SOURCE_DIR}/cmake/BackstepFmu.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/backstep)
+install(FILES fmi/fmi2_entry_points.cpp fmi/fmi2_model_description.cpp fmi/write_model_description.cpp
+        DESTINATION ${BACKSTEP_FMI_INSTALL_DIR})
 
 # ---- project-internal builds ----
 if(BACKSTEP_IS_TOP_LEVEL)

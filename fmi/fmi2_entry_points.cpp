@@ -1,4 +1,4 @@
-// The FMI 2.0 co-simulation C interface over a backstep::fmi::Slave (fmi2_slave.hpp). Each call
+// The FMI 2.0 co-simulation C interface over a backstep::fmi::Slave (backstep/fmi/slave.hpp). Each call
 // checks the instance and the phase it may be made in, runs the slave inside a try block, and
 // reports a failure through the host's logger with the status it returns; the unsupported
 // optional capabilities (FMU state, derivatives, asynchronous steps) answer fmi2Error.
@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "fmi2Functions.h"
-#include "fmi2_slave.hpp"
+#include "backstep/fmi/slave.hpp"
 
 namespace {
 

@@ -1,11 +1,12 @@
 // modelDescription.xml and the GUID, written from the slave's own variable table: the binary
 // and its description cannot disagree on a name, a type or a value reference.
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <sstream>
 #include <string>
 
-#include "fmi2_slave.hpp"
+#include "backstep/fmi/slave.hpp"
 
 namespace backstep::fmi {
 namespace {
@@ -25,7 +26,9 @@ std::string xml_escaped(const std::string& text) {
   return out;
 }
 
+// xs:double's spelling: INF and -INF for the infinities (an unbounded estimate's bound).
 std::string real_text(double value) {
+  if (std::isinf(value)) return value > 0 ? "INF" : "-INF";
   char text[32];
   std::snprintf(text, sizeof text, "%.17g", value);
   return text;

@@ -5,7 +5,7 @@
 #include <fstream>
 #include <string>
 
-#include "fmi2_slave.hpp"
+#include "backstep/fmi/slave.hpp"
 
 int main(int argc, char** argv) {
   if (argc != 2) {

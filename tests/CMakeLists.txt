@@ -109,8 +109,13 @@ endif()
 
 # Separate projects consume the installed package (find_package(backstep CONFIG)): the core
 # without SUNDIALS, the sim component, and a cross build (consumer/run_consumer_test.cmake).
+# With the FMUs, the consumer's controller FMU runs in FMPy too (the interpreter CMake found FMPy in).
+set(consumer_python "")
+if(BACKSTEP_BUILD_FMUS)
+  set(consumer_python ${Python_EXECUTABLE})
+endif()
 add_test(NAME InstalledPackage.ConsumerProjectBuildsAndRuns
-         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DPYTHON=${consumer_python}
                  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)

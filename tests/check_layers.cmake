@@ -7,9 +7,9 @@ if(NOT INCLUDE_DIR)
   message(FATAL_ERROR "check_layers.cmake: set INCLUDE_DIR to the repository's include/")
 endif()
 
-# The layer of a header below include/backstep: core, sim, ehss or scenarios.
+# The layer of a header below include/backstep: core, sim, fmi, ehss or scenarios.
 function(layer_of relative out)
-  if(relative MATCHES "^(sim|ehss|scenarios)/")
+  if(relative MATCHES "^(sim|fmi|ehss|scenarios)/")
     set(${out} "${CMAKE_MATCH_1}" PARENT_SCOPE)
   else()
     set(${out} core PARENT_SCOPE)
@@ -20,6 +20,7 @@ endfunction()
 # name (SUNDIALS for sim only; toml++, CLI11 and pybind11 for none of include/).
 set(allowed_core core)
 set(allowed_sim core sim)
+set(allowed_fmi core sim fmi)
 set(allowed_ehss core ehss)
 set(allowed_scenarios core sim ehss scenarios)
 set(sundials_pattern "^(sundials|cvode|arkode|nvector|sunlinsol|sunmatrix|sunnonlinsol)/")

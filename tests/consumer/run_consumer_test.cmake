@@ -5,7 +5,9 @@
 #  - consumer_sim/ (find_package(backstep COMPONENTS sim)): CVODE through the package; and with
 #    SUNDIALS unfindable its configure fails naming SUNDIALS;
 #  - consumer/ cross-compiled (CMAKE_SYSTEM_NAME set) with a "target" compiler whose programs
-#    cannot run here: the controller generator must be built for the build machine.
+#    cannot run here: the controller generator must be built for the build machine;
+#  - with PYTHON (an interpreter with FMPy): consumer/ with its controller FMU, run in closed loop
+#    by fmu_closed_loop.py against the trace of the same sampled loop on the dual path.
 foreach(variable BUILD_DIR SOURCE_DIR WORK_DIR)
   if(NOT DEFINED ${variable})
     message(FATAL_ERROR "run_consumer_test: ${variable} not set")
@@ -48,5 +50,18 @@ run(${CMAKE_COMMAND} -S "${SOURCE_DIR}" -B "${WORK_DIR}/cross" "-DCMAKE_PREFIX_P
 run(${CMAKE_COMMAND} --build "${WORK_DIR}/cross")
 if(NOT EXISTS "${WORK_DIR}/cross/consumer")
   message(FATAL_ERROR "the cross build made no consumer")
+endif()
+if(PYTHON)
+  run(${CMAKE_COMMAND} -S "${SOURCE_DIR}" -B "${WORK_DIR}/fmu" "-DCMAKE_PREFIX_PATH=${prefix}"
+      -DBACKSTEP_CONSUMER_FMU=ON "-DPython_EXECUTABLE=${PYTHON}")
+  run(${CMAKE_COMMAND} --build "${WORK_DIR}/fmu")
+  run("${WORK_DIR}/fmu/consumer" --sampled-trace "${WORK_DIR}/fmu/dual_trace.csv")
+  execute_process(COMMAND "${PYTHON}" "${SOURCE_DIR}/fmu_closed_loop.py" "${WORK_DIR}/fmu/motor_controller.fmu"
+                          --compare "${WORK_DIR}/fmu/dual_trace.csv"
+                  RESULT_VARIABLE result OUTPUT_VARIABLE output ERROR_VARIABLE output)
+  message(STATUS "${output}")
+  if(NOT result EQUAL 0)
+    message(FATAL_ERROR "the motor's controller FMU in FMPy failed (${result})")
+  endif()
 endif()
 message(STATUS "consumers built against the installed package and ran")

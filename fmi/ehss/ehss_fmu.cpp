@@ -1,8 +1,6 @@
 #include "ehss_fmu.hpp"
 
 #include <climits>
-#include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <variant>
 
@@ -92,42 +90,7 @@ void EhssScenarioSlave::add_field(const EhssField& field) {
 }
 
 void EhssScenarioSlave::check_step(double t, double h, double expected_t) const {
-  const double period = sample_period_s();
-  auto text = [](double value) {
-    std::ostringstream out;
-    out.precision(17);
-    out << value << " s";
-    return out.str();
-  };
-  if (!(std::abs(h - period) <= 1e-9 * period))
-    throw std::invalid_argument("the communication step " + text(h) +
-                                " is not the sample period 1/sampling.sample_rate_hz = " + text(period));
-  if (!(std::abs(t - expected_t) <= 1e-9 * period))
-    throw std::invalid_argument("the step starts at t = " + text(t) + ", not at the last communication point t = " +
-                                text(expected_t));
-}
-
-void EhssScenarioSlave::add_real_input(const std::string& name, const std::string& description, double* value) {
-  add_real(name, description, Causality::input, [value] { return *value; }, [value](double x) {
-    if (!std::isfinite(x)) throw std::invalid_argument("must be finite");
-    *value = x;
-  });
-}
-
-void EhssScenarioSlave::add_real_output(const std::string& name, const std::string& description,
-                                        std::function<double()> get) {
-  add_real(name, description, Causality::output, std::move(get), nullptr);
-}
-
-void EhssScenarioSlave::add_real(const std::string& name, const std::string& description, Causality causality,
-                                 std::function<double()> get, std::function<void(double)> set) {
-  Variable v;
-  v.name = name;
-  v.description = description;
-  v.causality = causality;
-  v.get_real = std::move(get);
-  v.set_real = std::move(set);
-  variables_.push_back(std::move(v));
+  check_sampled_step(t, h, expected_t, sample_period_s(), "1/sampling.sample_rate_hz");
 }
 
 }  // namespace backstep::fmi

@@ -3,13 +3,12 @@
 // are key[1] .. key[n]), and the real inputs and outputs of a unit.
 #pragma once
 
-#include <functional>
 #include <string>
 #include <vector>
 
 #include "backstep/scenarios/ehss_scenario.hpp"
 #include "backstep/scenarios/ehss_scenario_schema.hpp"
-#include "fmi2_slave.hpp"
+#include "backstep/fmi/slave.hpp"
 
 namespace backstep::fmi {
 
@@ -31,19 +30,15 @@ class EhssScenarioSlave : public Slave {
   /// Throws unless h is the sample period and t the next communication point `expected_t`.
   void check_step(double t, double h, double expected_t) const;
 
-  void add_real_input(const std::string& name, const std::string& description, double* value);
-  void add_real_output(const std::string& name, const std::string& description, std::function<double()> get);
 
  private:
-  void add_real(const std::string& name, const std::string& description, Causality causality,
-                std::function<double()> get, std::function<void(double)> set);
   void add_field(const scenarios::EhssField& field);
 
   scenarios::EhssScenario scenario_;
   std::vector<scenarios::EhssField> fields_;  // point into scenario_
 };
 
-/// Defines an EHSS FMU's model_info() and make_slave() (fmi2_slave.hpp): its slave class, model
+/// Defines an EHSS FMU's model_info() and make_slave() (backstep/fmi/slave.hpp): its slave class, model
 /// identifier and description; the default step is the default sample period.
 #define BACKSTEP_EHSS_FMU(SlaveClass, identifier, description)                             \
   const ModelInfo& model_info() {                                                          \
