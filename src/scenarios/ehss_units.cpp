@@ -1,20 +1,17 @@
 // The controller and the rig of a sampled scenario as units of their own (ehss_units.hpp). Both
 // are assembled by assemble_run, the controller's stack by with_sampled_stack, and the rig's
-// pieces are integrated with the calls SampledDataLoop makes, in its order: a master stepping
-// the two reproduces the loop's trajectory.
+// pieces are integrated by SampledDataLoop's own PiecewiseIntegrator: a master stepping the two
+// reproduces the loop's trajectory.
 #include "backstep/scenarios/ehss_units.hpp"
 
 #include <cmath>
 #include <sstream>
-#include <type_traits>
 #include <stdexcept>
 #include <utility>
-#include <variant>
 
 #include "backstep/ehss/fast_controller.hpp"
-#include "backstep/sim/arkode_integrator.hpp"
 #include "backstep/sim/command_hold.hpp"
-#include "backstep/sim/cvode_integrator.hpp"
+#include "backstep/sim/sampled_loop.hpp"
 #include "ehss_runner.hpp"
 #include "ehss_sampled_stack.hpp"
 
@@ -139,27 +136,13 @@ struct EhssPlantUnit::Rig {
       return true;
     }
   };
-  using Cvode = sim::CvodeIntegrator<5, Field>;
-  using Arkode = sim::ArkodeIntegrator<5, Field>;
 
-  explicit Rig(RunParts run_parts) : parts(std::move(run_parts)), measurement(parts.sampled->measurement) {
-    const double h = period();
-    x = parts.model.to_model(ehss::PhysicalState::Zero());
-    if (parts.sampled->options.integrator == sim::PieceIntegrator::cvode) {
-      sim::CvodeOptions cvode = parts.simulation.cvode;
-      cvode.stop_time = h;
-      integrator.emplace<Cvode>(Field{this}, 0.0, x, cvode);
-    } else {
-      sim::ArkodeOptions arkode = sim::piece_arkode_options(parts.sampled->options, parts.simulation.cvode);
-      arkode.stop_time = h;
-      integrator.emplace<Arkode>(Field{this}, 0.0, x, arkode);
-    }
+  explicit Rig(RunParts run_parts)
+      : parts(std::move(run_parts)),
+        measurement(parts.sampled->measurement),
+        x(parts.model.to_model(ehss::PhysicalState::Zero())),
+        integrator(Field{this}, x, parts.sampled->options, parts.simulation.cvode) {
     take_sample();
-    std::visit(
-        [&](auto& i) {
-          if constexpr (!std::is_same_v<std::decay_t<decltype(i)>, std::monostate>) i.set_stop_time(h);
-        },
-        integrator);
   }
   Rig(const Rig&) = delete;
   Rig& operator=(const Rig&) = delete;
@@ -176,7 +159,7 @@ struct EhssPlantUnit::Rig {
   ControllerModel::State x;
   ehss::PhysicalState state_si, measured_si;
   long sample = 0;  // the index of the sample at time_s()
-  std::variant<std::monostate, Cvode, Arkode> integrator;
+  sim::PiecewiseIntegrator<5, Field> integrator;  // the sampled loop's, so that it steps as the loop does
 };
 
 EhssPlantUnit::EhssPlantUnit(const EhssScenario& scenario)
@@ -186,23 +169,11 @@ EhssPlantUnit::~EhssPlantUnit() = default;
 void EhssPlantUnit::step(double applied_command_m) {
   Rig& r = *rig_;
   if (!std::isfinite(applied_command_m)) throw std::runtime_error("the spool command u is not finite");
-  const double h = r.period();
-  const double t_now = sample_time(r.sample, h), t_next = sample_time(r.sample + 1, h);
+  const double t_next = r.integrator.sample_time(r.sample + 1);
   r.applied_command_m = applied_command_m;
   ControllerModel::State x = r.x;
-  std::visit(
-      [&](auto& integrator) {
-        if constexpr (!std::is_same_v<std::decay_t<decltype(integrator)>, std::monostate>) {
-          // The loop restarts its integrator at every sample after the first, once the new
-          // command is held, and stops it at the next sample.
-          if (r.sample > 0) {
-            integrator.restart(t_now, x);
-            integrator.set_stop_time(t_next);
-          }
-          integrator.advance_to(t_next, x);
-        }
-      },
-      r.integrator);
+  r.integrator.begin_piece(r.sample, x);
+  r.integrator.advance_to(t_next, x);
   if (!x.allFinite()) {
     std::ostringstream message;
     message << "the state became non-finite at t = " << t_next << " s";
@@ -213,7 +184,7 @@ void EhssPlantUnit::step(double applied_command_m) {
   r.take_sample();
 }
 
-double EhssPlantUnit::time_s() const { return sample_time(rig_->sample, rig_->period()); }
+double EhssPlantUnit::time_s() const { return rig_->integrator.sample_time(rig_->sample); }
 const ehss::PhysicalState& EhssPlantUnit::state() const { return rig_->state_si; }
 const ehss::PhysicalState& EhssPlantUnit::measured() const { return rig_->measured_si; }
 const std::array<bool, 5>& EhssPlantUnit::sensors() const { return rig_->parts.sampled->sensors(); }

@@ -2,8 +2,8 @@
 // the state and computes a command, which a zero-order hold applies from t_{k+d} (d samples of
 // computation delay) to the next change, limited to ±command_limit. Between samples a one-step
 // Runge–Kutta method (ARKODE) integrates the plant with the held command, restarted at every
-// sample, where the right-hand side jumps; CVODE's BDF is the alternative, which a restart
-// sends back to order 1 and a tiny first step. Q = ∫ Σ c_i z_i² dt, from the true state, is
+// sample, where the right-hand side jumps (PiecewiseIntegrator); CVODE's BDF is the
+// alternative, which a restart sends back to order 1 and a tiny first step. Q = ∫ Σ c_i z_i² dt, from the true state, is
 // summed by the trapezoidal rule over each sample interval (the integrand jumps with the estimates at the samples) when the
 // controller can say its rate: two controller evaluations per sample instead of one per
 // right-hand-side call.
@@ -20,6 +20,7 @@
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -77,6 +78,63 @@ inline ArkodeOptions piece_arkode_options(const SampledDataOptions& options, con
   arkode.order = options.arkode_order;
   return arkode;
 }
+
+/// The plant between the samples of a sampled loop, integrated piece by piece by the method
+/// `options.integrator` names, with the tolerances and step limits of `cvode`: piece k runs from
+/// t_k = k h to t_{k+1} under the command held from t_k. The integrator is created at t = 0 and
+/// restarted at every later sample, where the held command makes the right-hand side jump.
+/// Both SampledDataLoop and a plant stepped alone (a co-simulation unit) integrate through it,
+/// so that they take the same steps.
+template <int N, class Field>
+class PiecewiseIntegrator {
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+
+  PiecewiseIntegrator(Field field, const Vector& x0, const SampledDataOptions& options, const CvodeOptions& cvode)
+      : period_(options.sample_period_s) {
+    if (options.integrator == PieceIntegrator::cvode) {
+      CvodeOptions pieces = cvode;
+      pieces.stop_time = period_;
+      cvode_.emplace(std::move(field), 0.0, x0, pieces);
+    } else {
+      ArkodeOptions pieces = piece_arkode_options(options, cvode);
+      pieces.stop_time = period_;
+      arkode_.emplace(std::move(field), 0.0, x0, pieces);
+    }
+  }
+
+  /// Piece k begins, its command held: restarts from x at t_k (k > 0) and stops at t_{k+1}.
+  void begin_piece(long k, const Vector& x) {
+    visit([&](auto& integrator) {
+      if (k > 0) integrator.restart(sample_time(k), x);
+      integrator.set_stop_time(sample_time(k + 1));
+    });
+  }
+  /// Integrates to t (within the current piece) into x.
+  void advance_to(double t, Vector& x) {
+    visit([&](auto& integrator) { integrator.advance_to(t, x); });
+  }
+  IntegratorStatistics statistics() const {
+    return cvode_ ? cvode_->statistics() : arkode_->statistics();
+  }
+  double sample_time(long k) const { return static_cast<double>(k) * period_; }
+
+ private:
+  using Cvode = CvodeIntegrator<N, Field>;
+  using Arkode = ArkodeIntegrator<N, Field>;
+  template <class F>
+  void visit(F&& f) {
+    if (cvode_) {
+      f(*cvode_);
+    } else {
+      f(*arkode_);
+    }
+  }
+
+  double period_;
+  std::optional<Cvode> cvode_;  // exactly one of the two is engaged
+  std::optional<Arkode> arkode_;
+};
 
 namespace detail {
 template <class Controller, class StateVector, class = void>
@@ -141,16 +199,7 @@ class SampledDataLoop {
       ydot = plant_field_(StateVector(y), hold.applied());
       return true;
     };
-    const double h = options_.sample_period_s;
-    if (options_.integrator == PieceIntegrator::cvode) {
-      CvodeOptions cvode = simulation.cvode;
-      cvode.stop_time = h;
-      auto integrator = make_cvode_integrator<kStates>(rhs, 0.0, x0, cvode);
-      return run_with(integrator, hold, x0, simulation, sink, before_sample);
-    }
-    ArkodeOptions arkode = piece_arkode_options(options_, simulation.cvode);
-    arkode.stop_time = h;
-    auto integrator = make_arkode_integrator<kStates>(rhs, 0.0, x0, arkode);
+    PiecewiseIntegrator<kStates, decltype(rhs)> integrator(rhs, x0, options_, simulation.cvode);
     return run_with(integrator, hold, x0, simulation, sink, before_sample);
   }
 
@@ -163,14 +212,13 @@ class SampledDataLoop {
   const SampledDataOptions& options() const { return options_; }
 
  private:
-  // The loop proper; `integrator` (CVODE's or ARKODE's) integrates the plant under the command
-  // `hold` applies.
+  // The loop proper; `integrator` (a PiecewiseIntegrator) integrates the plant under the
+  // command `hold` applies.
   template <class Integrator, class Sink, class BeforeSample>
   SimulationOutcome run_with(Integrator& integrator, CommandHold& hold, const StateVector& x0,
                              const SimulationOptions& simulation, Sink& sink,
                              BeforeSample& before_sample) {
     SimulationOutcome outcome;
-    const double h = options_.sample_period_s;
     Vector y = x0;
     // Q up to the last sample, and its integrand just after that sample.
     double dissipation_at_sample = 0.0, rate_after_sample = 0.0, t_last_sample = 0.0;
@@ -185,7 +233,7 @@ class SampledDataLoop {
     long next_output = 0;
     double t = 0.0;
     // Coincidence of an output time with a sample time, relative to the period.
-    const double tolerance = 1e-9 * h;
+    const double tolerance = 1e-9 * options_.sample_period_s;
     auto emit = [&](double t_out) {
       snapshot.t = t_out;
       snapshot.x = y;
@@ -207,7 +255,7 @@ class SampledDataLoop {
     };
     try {
       while (next_output <= outputs) {
-        const double t_sample = static_cast<double>(next_sample) * h;
+        const double t_sample = integrator.sample_time(next_sample);
         const double t_output = simulation.output_time(next_output);
         if (t_sample <= t_output + tolerance) {
           before_sample();
@@ -216,9 +264,8 @@ class SampledDataLoop {
           take_sample(t_sample, y, hold, snapshot);
           t_last_sample = t_sample;
           rate_after_sample = dissipation_rate(t_sample, y);
-          if (next_sample > 0) integrator.restart(t_sample, y);
+          integrator.begin_piece(next_sample, y);
           ++next_sample;
-          integrator.set_stop_time(static_cast<double>(next_sample) * h);
           if (std::abs(t_sample - t_output) <= tolerance) {
             emit(t_output);
             ++next_output;
