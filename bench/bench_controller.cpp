@@ -20,8 +20,7 @@
 #include "backstep/ehss/model.hpp"
 #include "backstep/parameter_identifier.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
-#include "backstep/sim/kalman_filter.hpp"
-#include "backstep/sim/sampled_modular_controller.hpp"
+#include "backstep/scenarios/ehss_units.hpp"
 #include "backstep/sim/trace.hpp"
 #include "ehss_sine_case.hpp"
 #include "heap_counter.hpp"
@@ -196,82 +195,59 @@ BENCHMARK(BM_EhssIdentifierUpdate)->Arg(0)->Arg(1);
 
 // ---- one sample of the modular design as a drive runs it ----
 
-// The measurements of the modular design's sine run at 5 kHz with noise on the drive's sensors
-// x_L, P_L, x_v (0.5 s, one trace row per sample), in the controller's per-unit coordinates.
-struct RecordedSamples {
-  std::vector<double> t;
-  std::vector<ehss::ControllerModel::State> measured;
-};
+// The modular design's sine at 5 kHz with noise on the drive's sensors x_L, P_L, x_v, as
+// ehss_sim runs it, cut into its units: the scenario and the sensors' readings (SI) at each of
+// its 2,500 samples (0.5 s), recorded by stepping the controller and plant units in turn.
 constexpr double kModularSampleRate_hz = 5000.0;
-const RecordedSamples& recorded_modular_samples() {
-  static const RecordedSamples samples = [] {
-    scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
-    scenario.design = scenarios::EhssDesign::modular;
-    scenario.sampling.sample_rate_hz = kModularSampleRate_hz;
-    scenario.sampling.noise = true;
-    scenario.simulation.duration_s = 0.5;
-    scenario.simulation.output_step_s = 1.0 / kModularSampleRate_hz;
-    sim::MemoryTrace trace;
-    const scenarios::EhssRunResult result = scenarios::run_ehss_simulation(scenario, trace);
-    if (!result.outcome.completed) throw std::runtime_error("the modular run failed: " + result.outcome.failure);
-    const ehss::ControllerModel& model = sine_case().model;
-    RecordedSamples out;
-    const std::size_t t = trace.column("t"), x_L = trace.column("x_L_meas"), P_L = trace.column("P_L_meas"),
-                      x_v = trace.column("x_v_meas");
-    for (const auto& row : trace.rows()) {
-      if (row[t] == 0.0) continue;  // before the first sample's measurement
-      out.t.push_back(row[t]);
-      out.measured.push_back(model.to_model(ehss::PhysicalState(row[x_L], 0.0, row[P_L], row[x_v], 0.0)));
+scenarios::EhssScenario modular_scenario(scenarios::ControllerPath path) {
+  scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
+  scenario.design = scenarios::EhssDesign::modular;
+  scenario.controller_path = path;
+  scenario.sampling.sample_rate_hz = kModularSampleRate_hz;
+  scenario.sampling.noise = true;
+  return scenario;
+}
+const std::vector<ehss::PhysicalState>& recorded_readings() {
+  static const std::vector<ehss::PhysicalState> readings = [] {
+    const scenarios::EhssScenario scenario = modular_scenario(scenarios::ControllerPath::closed_form);
+    scenarios::EhssControllerUnit controller(scenario);
+    scenarios::EhssPlantUnit plant(scenario);
+    std::vector<ehss::PhysicalState> out;
+    for (long k = 0; k < 2500; ++k) {
+      out.push_back(plant.measured());
+      plant.step(controller.sample(plant.time_s(), out.back()).applied_command_m);
     }
     return out;
   }();
-  return samples;
+  return readings;
 }
 
-// SampledModularController::sample on the replayed measurements: the identifier's update, the
-// Kalman filter's correction and prediction (the robust design's process noise, the default
-// sensors' σ) and the law, as the scenario runner assembles them. At the end of the record the
-// controller starts again (once per 2,500 samples).
-template <class Controller>
-void run_modular_samples(benchmark::State& state, const Controller& controller) {
-  const EhssSineCase& ehss = sine_case();
-  const RecordedSamples& record = recorded_modular_samples();
-  const auto identifier_settings = identifier_options(/*drive_sensors=*/true);
-  sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>::Options filter;
-  filter.measurement_sd = identifier_settings.sensor_sd;
-  filter.initial_sd = filter.measurement_sd;
-  filter.measured = identifier_settings.measured;
-  const scenarios::EhssRobustTuning tuning;
-  for (int i = 0; i < 5; ++i) filter.process_noise_intensity(i) = tuning.process_noise[i];
-  sim::SampledDataOptions sampling;
-  sampling.sample_period_s = 1.0 / kModularSampleRate_hz;
-  auto start = [&] {
-    return sim::SampledModularController<Controller>(
-        controller, EhssIdentifier(ehss.model, identifier_settings, ehss.nominal), sampling,
-        sim::StrictFeedbackKalmanFilter<ehss::ControllerModel>(ehss.model, filter, ehss::ControllerModel::State::Zero()));
-  };
-  std::optional<sim::SampledModularController<Controller>> dsp(start());
+// EhssControllerUnit::sample on the replayed readings: the conversion to per unit, the Kalman
+// filter's correction and prediction, the identifier's update, the law and the command's hold,
+// exactly the stack ehss_sim and the controller FMU run. At the end of the record a new unit
+// starts, built outside the timing and the allocation count.
+void BM_EhssModularSample(benchmark::State& state) {
+  const scenarios::EhssScenario scenario = modular_scenario(
+      state.range(0) == 0 ? scenarios::ControllerPath::closed_form : scenarios::ControllerPath::dual_numbers);
+  const std::vector<ehss::PhysicalState>& readings = recorded_readings();
+  const double period_s = 1.0 / kModularSampleRate_hz;
+  std::optional<scenarios::EhssControllerUnit> unit(std::in_place, scenario);
   std::size_t k = 0;
+  std::uint64_t construction_allocations = 0;
   const std::uint64_t allocations_before = heap_allocations();
   for (auto _ : state) {
-    if (k == record.t.size()) {
+    if (k == readings.size()) {
+      state.PauseTiming();
+      const std::uint64_t before = heap_allocations();
+      unit.emplace(scenario);
+      construction_allocations += heap_allocations() - before;
       k = 0;
-      dsp.emplace(start());
+      state.ResumeTiming();
     }
-    benchmark::DoNotOptimize(dsp->sample(record.t[k], record.measured[k]));
+    benchmark::DoNotOptimize(unit->sample(static_cast<double>(k) * period_s, readings[k]).applied_command_m);
     ++k;
   }
-  report_heap_allocations_per_step(state, allocations_before);
-}
-void BM_EhssModularSample(benchmark::State& state) {
-  const EhssSineCase& ehss = sine_case();
-  if (state.range(0) == 0) {
-    const FastController fast(ehss.model, ehss.reference, modular_gains());
-    if (fast.law() != FastController::Law::modular) state.SkipWithError("the generated law was not chosen");
-    run_modular_samples(state, fast);
-  } else {
-    run_modular_samples(state, GenericEhssController(ehss.model, ehss.reference, modular_gains()));
-  }
+  report_heap_allocations_per_step(state, allocations_before + construction_allocations);
 }
 BENCHMARK(BM_EhssModularSample)->Arg(0)->Arg(1)->ArgName("dual");
 
