@@ -4,8 +4,6 @@ keeps its estimates in their box, reads the reference from the host as it comput
 bad parameters by name."""
 
 import math
-import pathlib
-import sys
 
 import numpy as np
 import pytest
@@ -13,10 +11,9 @@ import pytest
 import fmpy
 from fmpy.validation import validate_fmu
 
-from test_fmus import FMU_DIR, REPOSITORY, Unit, failing, require
+from test_fmus import FMU_DIR, Unit, failing, require
 
-sys.path.insert(0, str(REPOSITORY / "tests/consumer"))
-import fmu_closed_loop as motor  # noqa: E402  (the consumer's own master)
+import fmu_closed_loop as motor  # the consumer's own master (tests/consumer, on the path test_fmus sets)
 
 MOTOR = FMU_DIR / "backstep_motor_controller.fmu"
 

@@ -6,6 +6,7 @@ import math
 import os
 import pathlib
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.logging import addLoggerProxy
 
 REPOSITORY = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPOSITORY / "tests/consumer"))
+from fmu_closed_loop import Fmu  # noqa: E402  (the consumer's FMU instance, shared)
 FMU_DIR = pathlib.Path(os.environ.get("BACKSTEP_FMU_DIR", REPOSITORY / "build/fmi"))
 EHSS_SIM = pathlib.Path(os.environ.get("BACKSTEP_EHSS_SIM", REPOSITORY / "build/apps/ehss_sim/ehss_sim"))
 CONTROLLER = FMU_DIR / "backstep_ehss_controller.fmu"
@@ -32,49 +35,21 @@ def require(path):
     return path
 
 
-class Unit:
-    """One FMU instance through FMPy's C calls, its log kept."""
+class Unit(Fmu):
+    """One FMU instance, its log kept."""
 
     def __init__(self, path, folder, name):
-        self.description = fmpy.read_model_description(str(path))
-        self.folder = fmpy.extract(str(path), unzipdir=str(folder / name))
-        self.references = {v.name: v for v in self.description.modelVariables}
         self.log = []
-        self.slave = fmi2.FMU2Slave(guid=self.description.guid, unzipDirectory=self.folder,
-                                    modelIdentifier=self.description.coSimulation.modelIdentifier,
-                                    instanceName=name)
         callbacks = fmi2.fmi2CallbackFunctions()
         callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(self._keep)
         callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
         callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
         addLoggerProxy(ctypes.byref(callbacks))
-        self.slave.instantiate(callbacks=callbacks)
-        self.slave.setupExperiment(startTime=0.0)
-        self.slave.enterInitializationMode()
+        self._callbacks = callbacks  # alive as long as the instance
+        super().__init__(path, folder / name, name, callbacks)
 
     def _keep(self, environment, instance, status, category, message):
         self.log.append(message.decode())
-
-    def vr(self, name):
-        return self.references[name].valueReference
-
-    def set(self, name, value):
-        kind = self.references[name].type
-        if kind == "Real":
-            self.slave.setReal([self.vr(name)], [float(value)])
-        elif kind == "Integer":
-            self.slave.setInteger([self.vr(name)], [int(value)])
-        elif kind == "Boolean":
-            self.slave.setBoolean([self.vr(name)], [bool(value)])
-        else:
-            self.slave.setString([self.vr(name)], [str(value)])
-
-    def get(self, names):
-        return self.slave.getReal([self.vr(n) for n in names])
-
-    def close(self):
-        self.slave.terminate()
-        self.slave.freeInstance()
 
 
 def scenario_parameters(noise, design="modular", integrator="arkode"):

@@ -44,25 +44,22 @@ def rk4(x, u, h):
     return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-class ControllerFmu:
-    """The FMU through FMPy's C calls, its parameters set by name."""
+class Fmu:
+    """An FMU instance through FMPy's C calls, in initialization mode, its variables set by name."""
 
-    def __init__(self, path, folder, parameters, logger=None):
-        self.description = fmpy.read_model_description(path)
+    def __init__(self, path, folder, name, callbacks=None):
+        self.description = fmpy.read_model_description(str(path))
         self.variables = {v.name: v for v in self.description.modelVariables}
-        unzipped = fmpy.extract(path, unzipdir=folder)
+        unzipped = fmpy.extract(str(path), unzipdir=str(folder))
         self.slave = fmi2.FMU2Slave(guid=self.description.guid, unzipDirectory=unzipped,
                                     modelIdentifier=self.description.coSimulation.modelIdentifier,
-                                    instanceName="controller")
-        if logger is None:
+                                    instanceName=name)
+        if callbacks is None:
             self.slave.instantiate()
         else:
-            self.slave.instantiate(callbacks=logger)
+            self.slave.instantiate(callbacks=callbacks)
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
-        for name, value in parameters.items():
-            self.set(name, value)
-        self.slave.exitInitializationMode()
 
     def vr(self, name):
         return self.variables[name].valueReference
@@ -73,6 +70,8 @@ class ControllerFmu:
             self.slave.setReal([self.vr(name)], [float(value)])
         elif kind == "Integer":
             self.slave.setInteger([self.vr(name)], [int(value)])
+        elif kind == "Boolean":
+            self.slave.setBoolean([self.vr(name)], [bool(value)])
         else:
             self.slave.setString([self.vr(name)], [str(value)])
 
@@ -86,7 +85,10 @@ class ControllerFmu:
 
 def closed_loop(path, folder, parameters=PARAMETERS, duration_s=DURATION_S):
     """Rows t, the FMU's outputs and the motor's state x[i] at each sample."""
-    controller = ControllerFmu(path, folder, parameters)
+    controller = Fmu(path, folder, "controller")
+    for name, value in parameters.items():
+        controller.set(name, value)
+    controller.slave.exitInitializationMode()
     inputs = [controller.vr(f"x[{i}]") for i in (1, 2, 3)]
     x = np.array(X0)
     period_s = parameters.get("sample_period_s", PERIOD_S)
