@@ -34,7 +34,10 @@
 // A⁻¹ M A⁻¹ of the normal equations, with M the long-run variance of their score at the current
 // estimate (batch means over blocks of sixteen filter memories, long enough for the high-passed
 // noise in y to cancel within a block; updated at each block's end): the scatter the estimate
-// actually has, coloured noise and model errors included (docs/identification.md).
+// actually has, coloured noise and model errors included (docs/identification.md). The batch
+// means of B blocks hold B − 1 degrees of freedom (the estimate zeroes their sum), so M is
+// scaled by B/(B − 1), and the prior's σ stands until kMinimumBlocks blocks have ended: from
+// one or two blocks M is near zero and the σ it gives claims a precision the data do not have.
 //
 // The noise covariances subtracted follow the filters' own build-up from their start. Samples
 // the model cannot explain (an input at a limit the model
@@ -71,6 +74,8 @@ class ParameterIdentifier {
   static constexpr int r = Structure::r;
   /// Size of ϑ = [θ; b_U].
   static constexpr int m = p + r;
+  /// Blocks of the batch means before the sandwich σ replaces the prior's (bias compensation).
+  static constexpr long kMinimumBlocks = 8;
   using StateVector = Eigen::Matrix<double, n, 1>;
   using ParameterVector = Eigen::Matrix<double, m, 1>;
   using ParameterMatrix = Eigen::Matrix<double, m, m>;
@@ -362,8 +367,9 @@ class ParameterIdentifier {
       block_moment_.setZero();
       block_information_.setZero();
       block_samples_ = 0;
+      ++blocks_;
     }
-    solve(block_ends);
+    solve(block_ends && blocks_ >= kMinimumBlocks);
   }
 
   // M(ϑ) = Σ_b (a_b − B_b ϑ)(a_b − B_b ϑ)ᵀ from the blocks' second moments.
@@ -434,7 +440,8 @@ class ParameterIdentifier {
     if (!update_covariance) return;
     // The scores' variance shrunk as the data were: a direction the data do not inform keeps
     // the prior's σ.
-    ParameterMatrix meat = basis.transpose() * score_variance_at(estimate_) * basis;
+    const double degrees_of_freedom = static_cast<double>(blocks_) / static_cast<double>(blocks_ - 1);
+    ParameterMatrix meat = basis.transpose() * (degrees_of_freedom * score_variance_at(estimate_)) * basis;
     meat = (kept.asDiagonal() * meat * kept.asDiagonal()).eval();
     meat = (basis * meat * basis.transpose()).eval();
     meat.diagonal() += prior_precision;
@@ -553,6 +560,7 @@ class ParameterIdentifier {
   Eigen::Matrix<double, m * m, m * m> information_information_ =
       Eigen::Matrix<double, m * m, m * m>::Zero();  // Σ_b vec(B_b) vec(B_b)ᵀ
   long block_samples_ = 0;
+  long blocks_ = 0;  // blocks ended
   long excluded_samples_ = 0;
   long skipped_samples_ = 0;
 };
