@@ -397,6 +397,7 @@ class ParameterIdentifier {
   void solve(bool update_covariance) {
     ParameterMatrix system = information_;
     ParameterVector rhs = moment_;
+    const ParameterVector prior_precision = prior_precision_vector();
     // The compensated information is an estimate: along a direction where it is small next to
     // the prior's precision (or negative: the noise subtracted exceeds what the data hold) the
     // data's pull away from the prior is noise, and is shrunk by λ/(λ + p) (0 for λ ≤ 0).
@@ -409,7 +410,7 @@ class ParameterIdentifier {
       const ParameterVector centre = basis.transpose() * initial_;
       for (int k = 0; k < m; ++k) {
         const double lambda = std::max(values(k), 0.0);
-        const double prior = basis.col(k).cwiseAbs2().dot(prior_precision_vector());
+        const double prior = basis.col(k).cwiseAbs2().dot(prior_precision);
         const double keep = lambda > 0.0 ? lambda / (lambda + prior) : 0.0;
         projected(k) = lambda * centre(k) + keep * (projected(k) - lambda * centre(k));
         kept(k) = keep;
@@ -418,9 +419,6 @@ class ParameterIdentifier {
       system = basis * values.asDiagonal() * basis.transpose();
       rhs = basis * projected;
     }
-    ParameterVector prior_precision = ParameterVector::Zero();
-    for (int j = 0; j < m; ++j)
-      if (options_.prior_sd(j) > 0.0) prior_precision(j) = 1.0 / (options_.prior_sd(j) * options_.prior_sd(j));
     system.diagonal() += prior_precision;
     rhs += prior_precision.cwiseProduct(initial_);
     for (int j = 0; j < m; ++j) {

@@ -66,12 +66,24 @@ class Slave {
     v.set_real = std::move(set);
     variables_.push_back(std::move(v));
   }
-  /// A real input or parameter stored at `value`; a value that is not finite is refused.
+  /// A real input or parameter stored at `value`; a value that is not finite or not `allowed`
+  /// is refused with "must be <rule>, got <value>".
+  template <class Allowed>
+  void add_checked_real(std::string name, std::string description, Causality causality, double* value,
+                        Allowed allowed, std::string rule) {
+    add_real(std::move(name), std::move(description), causality, [value] { return *value; },
+             [value, allowed, rule](double x) {
+               if (!std::isfinite(x) || !allowed(x)) {
+                 std::ostringstream message;
+                 message << "must be " << rule << ", got " << x;
+                 throw std::invalid_argument(message.str());
+               }
+               *value = x;
+             });
+  }
   void add_finite_real(std::string name, std::string description, Causality causality, double* value) {
-    add_real(std::move(name), std::move(description), causality, [value] { return *value; }, [value](double x) {
-      if (!std::isfinite(x)) throw std::invalid_argument("must be finite");
-      *value = x;
-    });
+    add_checked_real(std::move(name), std::move(description), causality, value, [](double) { return true; },
+                     "finite");
   }
   void add_real_input(std::string name, std::string description, double* value) {
     add_finite_real(std::move(name), std::move(description), Causality::input, value);

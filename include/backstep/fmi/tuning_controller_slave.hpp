@@ -149,7 +149,6 @@ class TuningControllerSlave final : public Slave {
     const double adaptation = Law::kAdaptation ? 1.0 : 0.0;
     gains_.Gamma = adaptation * ThetaMatrix::Identity();
     gains_.gamma = RhoVector::Constant(adaptation);
-    theta_hat0_.setZero();
     for (int i = 0; i < n; ++i)
       if (Structure::is_unknown(i)) rho_hat0_(Structure::kRhoIndex[i]) = Plant::coefficient_sign[i];
   }
@@ -157,18 +156,10 @@ class TuningControllerSlave final : public Slave {
   // A parameter at `value`, refused (naming the rule) unless finite and `allowed`.
   template <class Allowed>
   void add_parameter(std::string name, std::string description, double* value, Allowed allowed, std::string rule) {
-    add_real(std::move(name), std::move(description), Causality::parameter, [value] { return *value; },
-             [value, allowed, rule](double x) {
-               if (!std::isfinite(x) || !allowed(x)) {
-                 std::ostringstream message;
-                 message << "must be " << rule << ", got " << x;
-                 throw std::invalid_argument(message.str());
-               }
-               *value = x;
-             });
+    add_checked_real(std::move(name), std::move(description), Causality::parameter, value, allowed, std::move(rule));
   }
   void add_parameter(std::string name, std::string description, double* value) {
-    add_parameter(std::move(name), std::move(description), value, [](double) { return true; }, "finite");
+    add_finite_real(std::move(name), std::move(description), Causality::parameter, value);
   }
   // A bound: ±infinity is allowed (no bound), NaN is not.
   void add_bound(std::string name, std::string description, double* value) {

@@ -3,10 +3,10 @@
 // computation delay) to the next change, limited to ±command_limit. Between samples a one-step
 // Runge–Kutta method (ARKODE) integrates the plant with the held command, restarted at every
 // sample, where the right-hand side jumps (PiecewiseIntegrator); CVODE's BDF is the
-// alternative, which a restart sends back to order 1 and a tiny first step. Q = ∫ Σ c_i z_i² dt, from the true state, is
-// summed by the trapezoidal rule over each sample interval (the integrand jumps with the estimates at the samples) when the
-// controller can say its rate: two controller evaluations per sample instead of one per
-// right-hand-side call.
+// alternative, which a restart sends back to order 1 and a tiny first step.
+// Q = ∫ Σ c_i z_i² dt, from the true state, is summed by the trapezoidal rule over each sample
+// interval (the integrand jumps with the estimates at the samples) when the controller can say
+// its rate: two controller evaluations per sample instead of one per right-hand-side call.
 //
 // A trace row at a sample time shows the state after that sample: the new measurement, command
 // and estimates (the hold is right-continuous).
@@ -16,11 +16,11 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
-#include <optional>
 #include <utility>
 #include <vector>
 
