@@ -47,23 +47,20 @@ class ControllerSlave final : public EhssScenarioSlave {
 
   void initialize() override {
     unit_.emplace(scenario());
-    next_sample_ = 0;
-    sampled_ = false;
+    points_.restart();
   }
 
   void step(double t, double h) override {
-    check_step(t, h, static_cast<double>(next_sample_) * sample_period_s());
+    check_step(t, h, points_.time_s(sample_period_s()));
     take_sample();
-    ++next_sample_;
-    sampled_ = false;
+    points_.advance();
   }
 
  private:
   // The sample of this communication point, taken once.
   void take_sample() {
-    if (sampled_ || !unit_) return;
-    unit_->sample(static_cast<double>(next_sample_) * sample_period_s(), measured_);
-    sampled_ = true;
+    if (!unit_) return;
+    points_.take_once([this] { unit_->sample(points_.time_s(sample_period_s()), measured_); });
   }
   const scenarios::EhssControllerReport& report() {
     take_sample();
@@ -72,8 +69,7 @@ class ControllerSlave final : public EhssScenarioSlave {
 
   ehss::PhysicalState measured_ = ehss::PhysicalState::Zero();
   std::optional<scenarios::EhssControllerUnit> unit_;
-  long next_sample_ = 0;
-  bool sampled_ = false;
+  CommunicationPoints points_;
   scenarios::EhssControllerReport empty_;
 };
 

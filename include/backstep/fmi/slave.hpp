@@ -95,6 +95,30 @@ class Slave {
   std::vector<Variable> variables_;
 };
 
+/// The communication points t_k = k h of a sampled controller slave, and whether the sample of
+/// the current point was taken: it samples once per point, when an output is first asked for
+/// there or at the step (direct feedthrough, as a drive computes within its sample).
+class CommunicationPoints {
+ public:
+  void restart() { *this = CommunicationPoints(); }
+  double time_s(double period_s) const { return static_cast<double>(next_) * period_s; }
+  /// Runs `sample` unless the sample of this point was taken.
+  template <class Sample>
+  void take_once(Sample&& sample) {
+    if (taken_) return;
+    sample();
+    taken_ = true;
+  }
+  void advance() {
+    ++next_;
+    taken_ = false;
+  }
+
+ private:
+  long next_ = 0;
+  bool taken_ = false;
+};
+
 /// Throws std::invalid_argument unless the communication step h is the sample period (to 1e-9
 /// of it) and t the expected communication point; `period_name` says where the period is set.
 inline void check_sampled_step(double t, double h, double expected_t, double period_s, const std::string& period_name) {

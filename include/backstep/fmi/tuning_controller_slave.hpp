@@ -117,27 +117,24 @@ class TuningControllerSlave final : public Slave {
                                    : AnyReference(SineReference{amplitude_, frequency_rad_s_, phase_rad_, 0.0});
     const Reference reference(Reference::parse(reference_kind_), offset_, shape, &reference_inputs_);
     sampled_.emplace(Controller(plant_, reference, gains_), theta_hat0_, rho_hat0_, sample_period_s_);
-    next_sample_ = 0;
-    sampled_now_ = false;
+    points_.restart();
   }
 
   void step(double t, double h) override {
-    check_sampled_step(t, h, next_time_s(), sample_period_s_, "sample_period_s");
+    check_sampled_step(t, h, points_.time_s(sample_period_s_), sample_period_s_, "sample_period_s");
     take_sample();
-    ++next_sample_;
-    sampled_now_ = false;
+    points_.advance();
   }
 
  private:
-  double next_time_s() const { return static_cast<double>(next_sample_) * sample_period_s_; }
-
   // The sample of this communication point, taken once.
   void take_sample() {
-    if (sampled_now_ || !sampled_) return;
-    const double t = next_time_s();
-    sampled_->sample(t, measured_);
-    reference_used_ = sampled_->controller().reference().template derivatives<0>(t)[0];
-    sampled_now_ = true;
+    if (!sampled_) return;
+    points_.take_once([this] {
+      const double t = points_.time_s(sample_period_s_);
+      sampled_->sample(t, measured_);
+      reference_used_ = sampled_->controller().reference().template derivatives<0>(t)[0];
+    });
   }
   const Sampled* sampled() {
     take_sample();
@@ -330,8 +327,7 @@ class TuningControllerSlave final : public Slave {
   typename Reference::Jet reference_inputs_{};
   StateVector measured_ = StateVector::Zero();
   std::optional<Sampled> sampled_;
-  long next_sample_ = 0;
-  bool sampled_now_ = false;
+  CommunicationPoints points_;
   double reference_used_ = 0.0;
 };
 
