@@ -17,7 +17,7 @@ struct EhssSineCase {
   scenarios::EhssScenario scenario = scenarios::EhssScenario::defaults(scenarios::EhssCase::sine);
   ControllerModel model{scenario.controller_nominal, ehss::Scaling{}};
   ControllerModel::Parameters nominal = model.nominal_parameters();
-  AnyReference reference = scenarios::model_reference(scenarios::EhssCase::sine, model.scaling().length_m);
+  AnyReference reference = scenarios::model_reference(scenario, model.scaling().length_m);
   FastController::Gains gains = scenarios::normalized_gains(scenario.c, scenario.gamma, nominal);
   FastController fast{model, reference, gains};
   GenericEhssController generic{model, reference, gains};

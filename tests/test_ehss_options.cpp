@@ -72,8 +72,12 @@ TEST(EhssOptions, EveryOptionReachesTheScenario) {
   give(o, "delay_samples", 1LL);
   give(o, "spool_limit", 4e-3);
   give(o, "design", std::string("robust"));
+  give(o, "sine_amplitude", 0.02);
+  give(o, "sine_frequency", 10.0);
   give(o, "case", std::string("sine"));  // the case chooses the defaults wherever it stands
   const auto s = ehss_scenario_from_options(o);
+  EXPECT_EQ(s.sine_amplitude_m, 0.02);
+  EXPECT_EQ(s.sine_frequency_rad_s, 10.0);
   EXPECT_EQ(s.reference_case, backstep::scenarios::EhssCase::sine);
   EXPECT_EQ(s.simulation.duration_s, 10.0);  // the sine's default
   EXPECT_EQ(s.c, (std::array<double, 5>{1, 2, 3, 4, 5}));
@@ -193,7 +197,15 @@ INSTANTIATE_TEST_SUITE_P(
                   s.sampling.sample_rate_hz = 5000;
                 }},
         Refusal{"design", [](EhssRunOptions& o) { give(o, "design", std::string("bold")); }, "design",
-                "thesis, robust"}));
+                "thesis, robust"},
+        Refusal{"sineFrequency0", [](EhssRunOptions& o) { give(o, "case", std::string("sine")); give(o, "sine_frequency", 0.0); },
+                "sine-frequency", "must be positive"},
+        Refusal{"sineAmplitudeNan", [](EhssRunOptions& o) { give(o, "case", std::string("sine")); give(o, "sine_amplitude", kNan); },
+                "sine-amplitude", "finite"},
+        Refusal{"sineFrequencyOfStep", [](EhssRunOptions& o) { give(o, "sine_frequency", 10.0); }, "sine-frequency",
+                "set reference.case = \"sine\"", [](EhssScenario& s) { s.sine_frequency_rad_s = 10.0; }},
+        Refusal{"sineAmplitudeOfStep", [](EhssRunOptions& o) { give(o, "sine_amplitude", 0.02); }, "sine-amplitude",
+                "set reference.case = \"sine\"", [](EhssScenario& s) { s.sine_amplitude_m = 0.02; }}));
 
 TEST(EhssRowLimit, CountsTheRowAtZeroAndEveryOutputTime) {
   EhssScenario s = EhssScenario::defaults(backstep::scenarios::EhssCase::step);

@@ -46,7 +46,8 @@ EhssScenario changed_scenario() {
       {"noise", "on"},           {"noise-scale", "0.5"},       {"seed", "9223372036854775807"},
       {"sensors", "x_L,P_L,x_v,v_v"}, {"position-resolution", "0"}, {"integrator", "cvode"},
       {"duration", "0.5"},       {"output-step", "0.002"},     {"rtol", "1e-06"},
-      {"atol", "1e-09"},         {"max-steps", "1000"}};
+      {"atol", "1e-09"},         {"max-steps", "1000"},        {"sine-amplitude", "0.02"},
+      {"sine-frequency", "10"}};
   const std::vector<EhssField> fields = ehss_scenario_fields(s);
   for (const auto& [flag, text] : texts) find_ehss_field_by_flag(fields, flag)->set_text(text);
   return s;

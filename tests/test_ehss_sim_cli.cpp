@@ -331,6 +331,8 @@ INSTANTIATE_TEST_SUITE_P(
                       Refusal{"--out a.csv --delay-samples -1 --sample-rate 5000", "--delay-samples"},
                       Refusal{"--out a.csv --delay-samples 1.5 --sample-rate 5000", "--delay-samples"},
                       Refusal{"--out a.csv --delay-samples 2", "--delay-samples"},  // needs a rate
+                      Refusal{"--out a.csv --sine-frequency 10", "--sine-frequency"},  // a step
+                      Refusal{"--out a.csv --case sine --sine-amplitude 0", "--sine-amplitude"},
                       Refusal{"--out a.csv --spool-limit -1e-3", "--spool-limit"},
                       Refusal{"--out a.csv --spool-limit nan", "--spool-limit"},
                       Refusal{"--out a.csv --modes m.csv --sample-rate 5000", "--modes"},

@@ -107,6 +107,12 @@ def test_a_pandas_frame_when_asked_for():
     assert len(result.trace) == 21
 
 
+def test_the_sine_takes_its_amplitude_and_frequency():
+    result = ehss.simulate(case="sine", sine_amplitude=0.02, sine_frequency=10.0, duration=0.5)
+    t, y_r = result.trace["t"], result.trace["y_r"]
+    assert np.allclose(y_r, 0.02 * np.sin(10.0 * t), rtol=0, atol=1e-12)
+
+
 def test_modes_are_the_linearized_loop_every_10_ms():
     result = ehss.simulate(duration=0.05, modes=True)
     t = result.modes["t"]
@@ -160,6 +166,8 @@ REFUSALS = [
     ("--sample-rate 10", {"sample_rate": 10}, "sample_rate"),  # period > duration
     ("--noise loud --sample-rate 5000", {"noise": "loud", "sample_rate": 5000}, "noise"),
     ("--noise on", {"noise": True}, "noise"),  # needs a sample rate
+    ("--sine-frequency 10", {"sine_frequency": 10}, "sine_frequency"),  # a step
+    ("--case sine --sine-amplitude 0", {"case": "sine", "sine_amplitude": 0}, "sine_amplitude"),
     ("--noise-scale -1 --sample-rate 5000", {"noise_scale": -1, "sample_rate": 5000}, "noise_scale"),
     ("--seed x --sample-rate 5000", {"seed": "x", "sample_rate": 5000}, "seed"),
     ("--seed -3 --sample-rate 5000", {"seed": -3, "sample_rate": 5000}, "seed"),

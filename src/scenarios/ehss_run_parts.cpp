@@ -143,7 +143,7 @@ RunParts assemble_run(const EhssScenario& s) {
     sampled.emplace(SampledParts{make_measurement(s, model), make_sampled_options(s, model),
                                  sampled_state_limit(s, model)});
   return RunParts{model,
-                  model_reference(s.reference_case, model.scaling().length_m),
+                  model_reference(s, model.scaling().length_m),
                   RigParts{make_plant(s), model.parameters_of(s.plant_parameters), s.plant_parameters.supply_pressure_pa},
                   controller_parts(s, model),
                   std::move(sampled),

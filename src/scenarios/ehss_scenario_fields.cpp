@@ -76,8 +76,16 @@ void add_physical_parameters(Table f, ehss::PhysicalParameters& p) {
 }
 
 void add_reference(Table f, EhssScenario& s) {
-  f.add("case", "case", "the reference: step (0.1 m through a 6th-order prefilter, 52.3 rad/s) or sine (0.1 sin(t) m)",
+  f.add("case", "case",
+        "the reference: step (0.1 m through a 6th-order prefilter, 52.3 rad/s) or sine (A sin(omega t); the "
+        "thesis' 0.1 sin(t) m by default)",
         choice(s.reference_case, {"step", "sine"}));
+  f.add("sine_amplitude_m", "sine-amplitude", "A of the sine case (m; the step case takes only the default)",
+        real(s.sine_amplitude_m, R::positive));
+  f.add("sine_frequency_rad_s", "sine-frequency",
+        "omega of the sine case (rad/s; the step case takes only the default); identification needs the load's "
+        "inertia excited: docs/identification.md",
+        real(s.sine_frequency_rad_s, R::positive));
 }
 
 void add_plant(Table f, EhssScenario& s) {

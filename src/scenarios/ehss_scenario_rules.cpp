@@ -102,6 +102,10 @@ std::optional<EhssScenarioProblem> first_problem(const EhssScenario& s) {
     return std::optional<EhssScenarioProblem>(EhssScenarioProblem{std::move(field), std::move(message)});
   };
   if (auto field = field_rule_problem(s)) return field;
+  if (s.reference_case == EhssCase::step && s.sine_amplitude_m != kSineAmplitude_m)
+    return problem("reference.sine_amplitude_m", "sets the sine case's amplitude: set reference.case = \"sine\"");
+  if (s.reference_case == EhssCase::step && s.sine_frequency_rad_s != kSineFrequency_rad_s)
+    return problem("reference.sine_frequency_rad_s", "sets the sine case's frequency: set reference.case = \"sine\"");
   if (!(s.gamma == 0.0 || (s.gamma >= kMinGamma && s.gamma <= kMaxGamma)))
     return problem("controller.gamma", "must be 0 or from " + format_number(kMinGamma) + " to " +
                                            format_number(kMaxGamma) + ", got " + format_number(s.gamma));

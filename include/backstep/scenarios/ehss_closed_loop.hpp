@@ -83,12 +83,12 @@ inline EhssGains modular_design_gains(const std::array<double, 5>& c, const Ehss
   return gains;
 }
 
-/// The reference of a case in the model's units (positions divided by L).
-inline AnyReference model_reference(EhssCase reference_case, double length_m) {
-  if (reference_case == EhssCase::step)
+/// The scenario's reference in the model's units (positions divided by L).
+inline AnyReference model_reference(const EhssScenario& s, double length_m) {
+  if (s.reference_case == EhssCase::step)
     return FilteredStepReference(kStepHeight_m / length_m, kStepPrefilterBandwidth_rad_s,
                                  kStepPrefilterOrder);
-  return SineReference{kSineAmplitude_m / length_m, kSineFrequency_rad_s, 0.0, 0.0};
+  return SineReference{s.sine_amplitude_m / length_m, s.sine_frequency_rad_s, 0.0, 0.0};
 }
 
 /// The scenario's plant: real (with its optional effects) or matched.

@@ -15,8 +15,16 @@
 
 namespace backstep::scenarios {
 
-/// The thesis' references: the prefiltered 0.1 m step or 0.1 sin(t) m.
+/// The references: the thesis' prefiltered 0.1 m step, or a sine A sin(ωt) (the thesis':
+/// 0.1 sin(t) m).
 enum class EhssCase { step, sine };
+
+constexpr double kStepHeight_m = 0.1;
+constexpr double kStepPrefilterBandwidth_rad_s = 52.3;
+constexpr int kStepPrefilterOrder = 6;
+constexpr double kSineAmplitude_m = 0.1;
+constexpr double kSineFrequency_rad_s = 1.0;
+
 /// The thesis plant (orifice by the sign of x_v, optional extra effects) or exactly the
 /// controller's model class with the true parameters.
 enum class EhssPlantKind { real, matched };
@@ -24,6 +32,10 @@ enum class EhssPlantKind { real, matched };
 /// Scenario files (ehss_scenario_file.hpp) hold every member but modes_interval_s.
 struct EhssScenario {
   EhssCase reference_case = EhssCase::step;  ///< the reference
+  /// The sine case's A and ω (the step case refuses other values than these defaults): a
+  /// faster sine excites the load's inertia, which identification needs (docs/identification.md).
+  double sine_amplitude_m = kSineAmplitude_m;
+  double sine_frequency_rad_s = kSineFrequency_rad_s;
   EhssControllerKind controller_kind = EhssControllerKind::tuning_functions;  ///< the law
   /// The PID baseline's gains (used when controller_kind = pid).
   PidGains pid = PidGains::tuned_for(ehss::PhysicalParameters::thesis_table_4_2().nominal());
@@ -61,12 +73,6 @@ struct EhssScenario {
   /// 0.1 sin(t) m over 10 s; rtol 1e-8, atol 1e-10, 1 ms output grid.
   static EhssScenario defaults(EhssCase reference_case);
 };
-
-constexpr double kStepHeight_m = 0.1;
-constexpr double kStepPrefilterBandwidth_rad_s = 52.3;
-constexpr int kStepPrefilterOrder = 6;
-constexpr double kSineAmplitude_m = 0.1;
-constexpr double kSineFrequency_rad_s = 1.0;
 
 /// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
 /// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.
