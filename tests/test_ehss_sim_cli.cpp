@@ -663,8 +663,9 @@ TEST_F(EhssSimCli, TheReportSaysWhichLawRan) {
 
 // Commissioning from a log: a simulated rig's own measurements (the trace's *_meas columns at
 // the sample rate) identify its b3 and b5 within 3σ of the values the model defines for it. b2 is
-// biased by the loop that recorded the log, which feeds the pressure sensor's noise back into the
-// true pressure (docs/identification.md): within 20 % here, outside its 3σ.
+// biased by the loop that recorded the log: the thesis sine hardly excites the load's inertia, and
+// what informs b2 is the loop's answer to the pressure sensor's noise (docs/identification.md):
+// within 20 % here (17 %, 2.9σ).
 TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
   ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 3 --output-step 0.0002 "
                 "--out log.csv", folder_).exit_code, 0);
@@ -692,6 +693,39 @@ TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
   // The output is a scenario file: --scenario reads it.
   write_file(folder_ / "identified.toml", r.out);
   EXPECT_EQ(run("--scenario identified.toml --print-scenario", folder_).exit_code, 0);
+}
+
+// The identifier's filters start from rest at a log's first row, with the command held before it
+// unknown: the fit waits out their memory of that start, so the estimates do not depend on it.
+// (Fitting from the first row, the valve's b5 read 359 with the logged first command and 663 with
+// 0, the truth 650; on the 10 s log it moved by 12, a hundred of its σ.)
+TEST_F(EhssSimCli, IdentifyDoesNotDependOnHowTheLogStarts) {
+  ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 1 --duration 2 "
+                "--output-step 0.0002 --out log.csv", folder_).exit_code, 0);
+  // The same log with the first row's command set to 0.
+  std::string text = read_file(folder_ / "log.csv");
+  const std::size_t header_end = text.find('\n');
+  std::size_t column = 0;
+  for (std::size_t at = 0; at < header_end && text.compare(at, 2, "u,") != 0; at = text.find(',', at) + 1) ++column;
+  std::size_t field = header_end + 1;
+  for (std::size_t c = 0; c < column; ++c) field = text.find(',', field) + 1;
+  const std::size_t field_end = text.find(',', field);
+  ASSERT_GT(std::stod(text.substr(field, field_end - field)), 1e-4) << "the first command is not small";
+  text.replace(field, field_end - field, "0");
+  write_file(folder_ / "started.csv", text);
+  const Result original = run("identify --log log.csv", folder_);
+  const Result started = run("identify --log started.csv", folder_);
+  ASSERT_EQ(original.exit_code, 0) << original.err;
+  ASSERT_EQ(started.exit_code, 0) << started.err;
+  for (const char* name : {"theta5", "theta6", "b2", "b3", "b5"}) {
+    double a = 0, a_sd = 0, b = 0, b_sd = 0;
+    const std::string key = std::string("#   ") + name + " ";
+    ASSERT_EQ(std::sscanf(original.out.c_str() + original.out.find('=', original.out.find(key)) + 1, "%lf ± %lf", &a,
+                          &a_sd), 2) << name;
+    ASSERT_EQ(std::sscanf(started.out.c_str() + started.out.find('=', started.out.find(key)) + 1, "%lf ± %lf", &b,
+                          &b_sd), 2) << name;
+    EXPECT_LE(std::abs(a - b), 0.1 * a_sd) << name << ": " << a << " ± " << a_sd << " against " << b;
+  }
 }
 
 TEST_F(EhssSimCli, IdentifyRefusesABadLogNamingTheLine) {

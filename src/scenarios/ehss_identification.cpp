@@ -177,7 +177,10 @@ EhssIdentification identify_ehss(const EhssScenario& scenario, const EhssLog& lo
         ehss::PhysicalState(log.position_m[k], nan, log.load_pressure_pa[k], log.spool_m[k], nan));
     // Row k's u is applied from t_k: the period that ends at t_k ran on row k − 1's.
     const double held_m = k > 0 ? log.command_m[k - 1] : log.command_m[0];
-    const bool informative = std::abs(held_m) < command_limit && std::abs(x(3)) < limit(3);
+    // The filters start from rest at the first row, which a log need not be at (and the command
+    // held before it is unknown): the fit waits out their memory of that start (k = 1 not
+    // informative), as it does a sample at a limit.
+    const bool informative = k > 1 && std::abs(held_m) < command_limit && std::abs(x(3)) < limit(3);
     identifier.update(x, held_m / model.scaling().spool_m, k > 0 ? log.t_s[k] - log.t_s[k - 1] : period,
                       informative);
   }
