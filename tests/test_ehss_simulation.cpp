@@ -672,19 +672,19 @@ TEST(EhssSaturation, ModularDesignCompletesTheSineOnAThirdOfAMillimetreStroke) {
 // ---- identification needs the load's inertia excited ----
 
 // The thesis' sine (0.1 m at 1 rad/s) asks for 0.1 m/s² of the load: its pressure is buried in
-// the loop's response to the sensor noise, and b̂2 ends 20 % high. A sine of 0.02 m at 10 rad/s
-// (2 m/s²) makes the mass show: b̂2 lands within 3σ of the truth, and σ is the data's, not the
-// prior's 30 %.
+// the loop's response to the sensor noise, and b̂2 ends 20 % high. A sine of 5 mm at 40 rad/s
+// (8 m/s²) makes the mass show: b̂2 lands within 3σ of the truth with a σ of 1 % (the prior's is
+// 30 %).
 TEST(EhssIdentification, AFasterSineIdentifiesTheLoadsMass) {
   EhssScenario s = modular_on_drive_sensors(EhssCase::sine, 5e3, true);
   s.plant = EhssPlantKind::matched;
-  s.sine_amplitude_m = 0.02;
-  s.sine_frequency_rad_s = 10.0;
+  s.sine_amplitude_m = 0.005;
+  s.sine_frequency_rad_s = 40.0;
   MemoryTrace trace;
   const EhssRunResult r = run_ehss_simulation(s, trace);
   ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
   const std::size_t t = trace.column("t"), y_r = trace.column("y_r");
-  for (const auto& row : trace.rows()) ASSERT_NEAR(row[y_r], 0.02 * std::sin(10.0 * row[t]), 1e-12) << row[t];
+  for (const auto& row : trace.rows()) ASSERT_NEAR(row[y_r], 0.005 * std::sin(40.0 * row[t]), 1e-12) << row[t];
   EXPECT_LE(r.max_abs_error_m, 2e-3);
   bool found = false;
   for (const EhssEstimateSummary& e : r.estimates) {
@@ -692,7 +692,7 @@ TEST(EhssIdentification, AFasterSineIdentifiesTheLoadsMass) {
     if (e.name != "b2") continue;
     found = true;
     EXPECT_LE(std::abs(e.value - e.truth), 3.0 * e.sd) << e.value << " ± " << e.sd << " for " << e.truth;
-    EXPECT_LE(e.sd, 0.1 * e.truth);
+    EXPECT_LE(e.sd, 0.03 * e.truth);
   }
   EXPECT_TRUE(found);
 }

@@ -83,8 +83,8 @@ void add_reference(Table f, EhssScenario& s) {
   f.add("sine_amplitude_m", "sine-amplitude", "A of the sine case (m; the step case takes only the default)",
         real(s.sine_amplitude_m, R::positive));
   f.add("sine_frequency_rad_s", "sine-frequency",
-        "omega of the sine case (rad/s; the step case takes only the default); identification needs the load's "
-        "inertia excited: docs/identification.md",
+        "omega of the sine case (rad/s; the step case takes only the default); identifying the load's mass "
+        "needs its inertia excited, e.g. 5 mm at 40 rad/s: docs/identification.md",
         real(s.sine_frequency_rad_s, R::positive));
 }
 
