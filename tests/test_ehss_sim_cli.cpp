@@ -695,6 +695,31 @@ TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
   EXPECT_EQ(run("--scenario identified.toml --print-scenario", folder_).exit_code, 0);
 }
 
+// A commissioning sine that accelerates the load (5 mm at 40 rad/s, 8 m/s²) identifies b2 from
+// the log as well: b2 and b5 within 3σ with σ of 1–2 % and below 1 %; b3 keeps its prior's σ (a
+// sine does not excite the flow gain apart from the pressure) and its truth lies within it.
+TEST_F(EhssSimCli, IdentifyRecoversTheLoadsMassFromACommissioningSine) {
+  ASSERT_EQ(run("--case sine --sine-amplitude 0.005 --sine-frequency 40 --design modular --sample-rate 5000 "
+                "--noise on --seed 3 --output-step 0.0002 --out log.csv", folder_).exit_code, 0);
+  const Result r = run("identify --log log.csv", folder_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const backstep::ehss::ControllerModel model(backstep::ehss::PhysicalParameters::thesis_table_4_2().nominal(),
+                                              backstep::ehss::Scaling{});
+  const auto truth = model.parameters_of(backstep::ehss::PhysicalParameters::thesis_table_4_2());
+  const struct {
+    const char* name;
+    double truth, largest_relative_sd;
+  } expected[] = {{"b2", truth.b(0), 0.02}, {"b3", truth.b(1), 0.3}, {"b5", truth.b(2), 0.01}};
+  for (const auto& e : expected) {
+    double estimate = std::nan(""), sd = std::nan("");
+    const std::size_t at = r.out.find(std::string("#   ") + e.name + " ");
+    ASSERT_NE(at, std::string::npos) << e.name;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + r.out.find('=', at) + 1, "%lf ± %lf", &estimate, &sd), 2) << e.name;
+    EXPECT_LE(std::abs(estimate - e.truth), 3.0 * sd) << e.name << " = " << estimate << " ± " << sd << " vs " << e.truth;
+    EXPECT_LT(sd, e.largest_relative_sd * e.truth) << e.name;
+  }
+}
+
 // The identifier's filters start from rest at a log's first row, with the command held before it
 // unknown: the fit waits out their memory of that start, so the estimates do not depend on it.
 // (Fitting from the first row, the valve's b5 read 359 with the logged first command and 663 with
