@@ -25,6 +25,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -661,35 +662,48 @@ TEST_F(EhssSimCli, TheReportSaysWhichLawRan) {
   }
 }
 
+// The per-unit estimate `name` and its σ as `identify` writes them ("#   b2     = v ± sd"); NaN
+// when missing.
+std::pair<double, double> identified(const std::string& out, const char* name) {
+  std::pair<double, double> value_sd{std::nan(""), std::nan("")};
+  const std::size_t at = out.find(std::string("#   ") + name + " ");
+  if (at != std::string::npos)
+    std::sscanf(out.c_str() + out.find('=', at) + 1, "%lf ± %lf", &value_sd.first, &value_sd.second);
+  return value_sd;
+}
+
+// `identify` on the log (the trace) of the run `arguments` writes; the run's result if it failed.
+Result identify_logged_run(const std::string& arguments, const fs::path& folder) {
+  const Result logged = run(arguments + " --out log.csv", folder);
+  if (logged.exit_code != 0) return logged;
+  return run("identify --log log.csv", folder);
+}
+
+// The simulated rig's own b2, b3, b5: thesis Table 4.2 in the "*" model's per-unit coordinates.
+Eigen::Vector3d rig_b() {
+  const backstep::ehss::ControllerModel model(backstep::ehss::PhysicalParameters::thesis_table_4_2().nominal(),
+                                              backstep::ehss::Scaling{});
+  return model.parameters_of(backstep::ehss::PhysicalParameters::thesis_table_4_2()).b;
+}
+
 // Commissioning from a log: a simulated rig's own measurements (the trace's *_meas columns at
 // the sample rate) identify its b3 and b5 within 3σ of the values the model defines for it. b2 is
 // biased by the loop that recorded the log: the thesis sine hardly excites the load's inertia, and
 // what informs b2 is the loop's answer to the pressure sensor's noise (docs/identification.md):
 // within 20 % here (17 %, 2.9σ).
 TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
-  ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 3 --output-step 0.0002 "
-                "--out log.csv", folder_).exit_code, 0);
-  const Result r = run("identify --log log.csv", folder_);
+  const Result r = identify_logged_run(
+      "--case sine --design modular --sample-rate 5000 --noise on --seed 3 --output-step 0.0002", folder_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  // The rig's own values (thesis Table 4.2 in the "*" model's per-unit coordinates).
-  const backstep::ehss::ControllerModel model(backstep::ehss::PhysicalParameters::thesis_table_4_2().nominal(),
-                                              backstep::ehss::Scaling{});
-  const auto truth = model.parameters_of(backstep::ehss::PhysicalParameters::thesis_table_4_2());
-  auto estimate_of = [&](const char* name) {
-    const std::size_t at = r.out.find(std::string("#   ") + name + " ");
-    std::pair<double, double> value_sd{std::nan(""), std::nan("")};
-    if (at != std::string::npos)
-      std::sscanf(r.out.c_str() + r.out.find('=', at) + 1, "%lf ± %lf", &value_sd.first, &value_sd.second);
-    return value_sd;
-  };
-  const std::pair<const char*, double> expected[] = {{"b3", truth.b(1)}, {"b5", truth.b(2)}};
+  const Eigen::Vector3d truth = rig_b();
+  const std::pair<const char*, double> expected[] = {{"b3", truth(1)}, {"b5", truth(2)}};
   for (const auto& [name, value] : expected) {
-    const auto [estimate, sd] = estimate_of(name);
+    const auto [estimate, sd] = identified(r.out, name);
     EXPECT_LE(std::abs(estimate - value), 3.0 * sd) << name << " = " << estimate << " ± " << sd << " vs " << value;
     EXPECT_LT(sd, 0.1 * value) << name << ": the log identified it (the prior's σ is 30 %)";
   }
-  const auto [b2, b2_sd] = estimate_of("b2");
-  EXPECT_LE(std::abs(b2 / truth.b(0) - 1.0), 0.2) << b2 << " ± " << b2_sd;
+  const auto [b2, b2_sd] = identified(r.out, "b2");
+  EXPECT_LE(std::abs(b2 / truth(0) - 1.0), 0.2) << b2 << " ± " << b2_sd;
   // The output is a scenario file: --scenario reads it.
   write_file(folder_ / "identified.toml", r.out);
   EXPECT_EQ(run("--scenario identified.toml --print-scenario", folder_).exit_code, 0);
@@ -699,22 +713,16 @@ TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
 // the log as well: b2 and b5 within 3σ with σ of 1–2 % and below 1 %; b3 keeps its prior's σ (a
 // sine does not excite the flow gain apart from the pressure) and its truth lies within it.
 TEST_F(EhssSimCli, IdentifyRecoversTheLoadsMassFromACommissioningSine) {
-  ASSERT_EQ(run("--case sine --sine-amplitude 0.005 --sine-frequency 40 --design modular --sample-rate 5000 "
-                "--noise on --seed 3 --output-step 0.0002 --out log.csv", folder_).exit_code, 0);
-  const Result r = run("identify --log log.csv", folder_);
+  const Result r = identify_logged_run("--case sine --sine-amplitude 0.005 --sine-frequency 40 --design modular "
+                                       "--sample-rate 5000 --noise on --seed 3 --output-step 0.0002", folder_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const backstep::ehss::ControllerModel model(backstep::ehss::PhysicalParameters::thesis_table_4_2().nominal(),
-                                              backstep::ehss::Scaling{});
-  const auto truth = model.parameters_of(backstep::ehss::PhysicalParameters::thesis_table_4_2());
+  const Eigen::Vector3d truth = rig_b();
   const struct {
     const char* name;
     double truth, largest_relative_sd;
-  } expected[] = {{"b2", truth.b(0), 0.02}, {"b3", truth.b(1), 0.3}, {"b5", truth.b(2), 0.01}};
+  } expected[] = {{"b2", truth(0), 0.02}, {"b3", truth(1), 0.3}, {"b5", truth(2), 0.01}};
   for (const auto& e : expected) {
-    double estimate = std::nan(""), sd = std::nan("");
-    const std::size_t at = r.out.find(std::string("#   ") + e.name + " ");
-    ASSERT_NE(at, std::string::npos) << e.name;
-    ASSERT_EQ(std::sscanf(r.out.c_str() + r.out.find('=', at) + 1, "%lf ± %lf", &estimate, &sd), 2) << e.name;
+    const auto [estimate, sd] = identified(r.out, e.name);
     EXPECT_LE(std::abs(estimate - e.truth), 3.0 * sd) << e.name << " = " << estimate << " ± " << sd << " vs " << e.truth;
     EXPECT_LT(sd, e.largest_relative_sd * e.truth) << e.name;
   }
@@ -743,13 +751,9 @@ TEST_F(EhssSimCli, IdentifyDoesNotDependOnHowTheLogStarts) {
   ASSERT_EQ(original.exit_code, 0) << original.err;
   ASSERT_EQ(started.exit_code, 0) << started.err;
   for (const char* name : {"theta5", "theta6", "b2", "b3", "b5"}) {
-    double a = 0, a_sd = 0, b = 0, b_sd = 0;
-    const std::string key = std::string("#   ") + name + " ";
-    ASSERT_EQ(std::sscanf(original.out.c_str() + original.out.find('=', original.out.find(key)) + 1, "%lf ± %lf", &a,
-                          &a_sd), 2) << name;
-    ASSERT_EQ(std::sscanf(started.out.c_str() + started.out.find('=', started.out.find(key)) + 1, "%lf ± %lf", &b,
-                          &b_sd), 2) << name;
-    EXPECT_LE(std::abs(a - b), 0.1 * a_sd) << name << ": " << a << " ± " << a_sd << " against " << b;
+    const auto [a, a_sd] = identified(original.out, name);
+    const auto [b, b_sd] = identified(started.out, name);
+    EXPECT_LE(std::abs(a - b), 0.1 * a_sd) << name << ": " << a << " ± " << a_sd << " against " << b << " ± " << b_sd;
   }
 }
 
