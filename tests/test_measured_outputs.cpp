@@ -253,22 +253,46 @@ TEST(IdentifierOnUnmeasuredStates, RefusesAnUnmeasuredStateThatNoKnownIntegrator
   }
 }
 
+// The chain with θ1 in units 1000 times smaller: θ1' = 1000 θ1, its regressor x0 / 1000.
+struct RescaledChain : TwoMassChain {
+  static constexpr double kScale = 1000.0;
+  template <class S>
+  std::array<S, p> phi(int i, const std::array<S, n>& x) const {
+    std::array<S, p> out = TwoMassChain::phi(i, x);
+    if (i == 1) out[0] = out[0] / kScale;
+    return out;
+  }
+};
+
 // Sensor noise on the regressor of b1 (x2, the second mass's position): plain least squares
 // is biased towards zero, the bias-compensated estimate is not, and its σ is the scatter it has.
 struct NoisyChainRun {
   ChainIdentifier::ParameterVector estimate, sd;
 };
-NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate) {
-  ChainParameters start = chain_truth();
-  start.theta *= 1.2;
-  start.b *= 0.8;
-  ChainIdentifier::Options options = chain_options();
+// `unit`: the factor by which the plant's θ1 is expressed (RescaledChain::kScale for it); the
+// identifier's options and start are the chain's, in those units.
+template <class Plant = TwoMassChain>
+NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate, double unit = 1.0) {
+  using Identifier = backstep::ParameterIdentifier<Plant>;
+  backstep::StrictFeedbackParameters<Plant> start, truth;
+  truth.theta = chain_truth().theta;
+  truth.b = chain_truth().b;
+  truth.theta(0) *= unit;
+  start.theta = 1.2 * truth.theta;
+  start.b = 0.8 * truth.b;
+  typename Identifier::Options options;
+  const ChainIdentifier::Options chain = chain_options();
   options.filter_rate = 100.0;
+  options.prior_sd = chain.prior_sd;
+  options.drift_intensity = chain.drift_intensity;
+  options.lower = chain.lower;
+  options.upper = chain.upper;
+  options.measured = chain.measured;
+  for (auto* v : {&options.prior_sd, &options.lower, &options.upper}) (*v)(0) *= unit;
   const Eigen::Vector4d sigma(1e-3, 0.0, 0.15, 0.0);
   options.equation_sd.setConstant(1.0);
   if (compensate) options.sensor_sd = sigma;
-  ChainIdentifier identifier(TwoMassChain{}, options, start);
-  const ChainParameters truth = chain_truth();
+  Identifier identifier(Plant{}, options, start);
   using X = Eigen::Matrix<double, 4, 1>;
   X x = X::Zero();
   backstep::sim::PortableNormal normal(seed);
@@ -280,7 +304,7 @@ NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate) {
     for (int i = 0; i < 4; ++i) measured(i) += sigma(i) * normal();
     identifier.update(measured, u, h);
     u = std::sin(3.0 * t) + 0.5 * std::sin(7.0 * t) + 0.3 * std::sin(0.7 * t);
-    auto field = [&](double, const X& y) { return backstep::strict_feedback_vector_field(TwoMassChain{}, truth, y, u); };
+    auto field = [&](double, const X& y) { return backstep::strict_feedback_vector_field(Plant{}, truth, y, u); };
     for (int s = 0; s < 4; ++s) x = backstep::test::rk4_step(field, t + s * h / 4, x, h / 4);
   }
   return {identifier.estimate(), identifier.standard_deviation()};
@@ -312,6 +336,24 @@ TEST(BiasCompensation, RemovesTheNoiseBiasThatPlainLeastSquaresHas) {
   const double scatter = se * std::sqrt(static_cast<double>(seeds));
   EXPECT_GT(reported / seeds, 0.5 * scatter) << reported / seeds << " vs " << scatter;
   EXPECT_LT(reported / seeds, 2.0 * scatter) << reported / seeds << " vs " << scatter;
+}
+
+// The prior whitens the normal equations before their small directions are shrunk, so a
+// parameter expressed in other units is estimated, with its σ, in those units and nothing else
+// changes. (Shrinking along the eigenvectors of the raw information, as before 2026-12-24, mixed
+// the units into which directions counted as uninformed.)
+TEST(BiasCompensation, EstimatesDoNotDependOnTheParametersUnits) {
+  for (std::uint64_t seed : {1, 2}) {
+    const NoisyChainRun base = identify_noisy_chain(seed, true);
+    const NoisyChainRun rescaled = identify_noisy_chain<RescaledChain>(seed, true, RescaledChain::kScale);
+    ChainIdentifier::ParameterVector unit = ChainIdentifier::ParameterVector::Ones();
+    unit(0) = RescaledChain::kScale;
+    const ChainIdentifier::ParameterVector back = rescaled.estimate.cwiseQuotient(unit);
+    EXPECT_LT(((back - base.estimate).cwiseQuotient(base.estimate)).cwiseAbs().maxCoeff(), 1e-9)
+        << back.transpose() << "\n" << base.estimate.transpose();
+    EXPECT_LT(((rescaled.sd.cwiseQuotient(unit) - base.sd).cwiseQuotient(base.sd)).cwiseAbs().maxCoeff(), 1e-7)
+        << rescaled.sd.transpose() << "\n" << base.sd.transpose();
+  }
 }
 
 TEST(BiasCompensation, NeedsConstantParameters) {

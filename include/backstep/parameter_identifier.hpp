@@ -53,12 +53,12 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
 #include "backstep/argument_checks.hpp"
 #include "backstep/projection.hpp"
+#include "backstep/small_cholesky.hpp"
 #include "backstep/strict_feedback.hpp"
 
 namespace backstep {
@@ -343,7 +343,9 @@ class ParameterIdentifier {
         jacobian.col(l) = slopes[l].col(i);
         known_gradient(l) = known_slopes[l](i);
       }
-      const ParameterMatrix noise_in_regressor = jacobian * noise_a * jacobian.transpose();
+      // Fixed-size lazy products: Eigen's blocked GEMM costs more than the arithmetic at 9 × 5.
+      const Eigen::Matrix<double, m, n> jacobian_noise = jacobian.lazyProduct(noise_a);
+      const ParameterMatrix noise_in_regressor = jacobian_noise.lazyProduct(jacobian.transpose());
       const ParameterVector noise_cross =
           jacobian * (options_.filter_rate * (noise_b.col(i) - noise_a.col(i)) - noise_a * known_gradient);
       const double weight = 1.0 / (options_.equation_sd(i) * options_.equation_sd(i));
@@ -385,68 +387,51 @@ class ParameterIdentifier {
     return out;
   }
 
-  ParameterVector prior_precision_vector() const {
-    ParameterVector precision = ParameterVector::Zero();
-    for (int j = 0; j < m; ++j)
-      if (options_.prior_sd(j) > 0.0) precision(j) = 1.0 / (options_.prior_sd(j) * options_.prior_sd(j));
-    return precision;
-  }
-
-  // ϑ̂ from the normal equations with the prior (a parameter with prior σ 0 stays at its
-  // initial value); the previous estimate is kept while they are not yet positive definite.
+  // ϑ̂ from the normal equations with the prior, in coordinates whitened by it: with
+  // S = diag(prior_sd) and w = S⁻¹(ϑ − ϑ₀) the prior is N(0, I) in every direction, so what
+  // counts as "little information" does not depend on ϑ's units (a parameter with prior σ 0 has
+  // S_jj = 0 and stays at its initial value). The compensated information Ĩ = S I S is an
+  // estimate: along an eigendirection where its λ is small next to the prior's unit precision
+  // (or negative: the noise subtracted exceeds what the data hold) the data's pull away from the
+  // prior is noise, and is shrunk by λ/(λ + 1) (0 for λ ≤ 0). With G = Ĩ₊ + I that is
+  //     w = Ĩ₊ G⁻² r = G⁻¹r − G⁻²r,   r = S(moment − I ϑ₀),
+  // two solves with one Cholesky factor; the eigendecomposition is needed only to clip a Ĩ that
+  // is not positive definite.
   void solve(bool update_covariance) {
-    ParameterMatrix system = information_;
-    ParameterVector rhs = moment_;
-    const ParameterVector prior_precision = prior_precision_vector();
-    // The compensated information is an estimate: along a direction where it is small next to
-    // the prior's precision (or negative: the noise subtracted exceeds what the data hold) the
-    // data's pull away from the prior is noise, and is shrunk by λ/(λ + p) (0 for λ ≤ 0).
-    const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(information_);
-    const ParameterMatrix& basis = eigen.eigenvectors();
-    ParameterVector kept = ParameterVector::Zero();
-    {
-      ParameterVector values = eigen.eigenvalues();
-      ParameterVector projected = basis.transpose() * moment_;
-      const ParameterVector centre = basis.transpose() * initial_;
-      for (int k = 0; k < m; ++k) {
-        const double lambda = std::max(values(k), 0.0);
-        const double prior = basis.col(k).cwiseAbs2().dot(prior_precision);
-        const double keep = lambda > 0.0 ? lambda / (lambda + prior) : 0.0;
-        projected(k) = lambda * centre(k) + keep * (projected(k) - lambda * centre(k));
-        kept(k) = keep;
-        values(k) = lambda;
-      }
-      system = basis * values.asDiagonal() * basis.transpose();
-      rhs = basis * projected;
+    const ParameterVector& scale = options_.prior_sd;
+    ParameterMatrix whitened = scale.asDiagonal() * information_ * scale.asDiagonal();
+    const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
+    SmallCholesky<m> factor;
+    ParameterMatrix definiteness_probe = whitened;
+    for (int j = 0; j < m; ++j)
+      if (!(scale(j) > 0.0)) definiteness_probe(j, j) = 1.0;  // a fixed parameter's empty row
+    if (!factor.compute(definiteness_probe)) {
+      const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(whitened);
+      whitened = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
+                 eigen.eigenvectors().transpose();
     }
-    system.diagonal() += prior_precision;
-    rhs += prior_precision.cwiseProduct(initial_);
-    for (int j = 0; j < m; ++j) {
-      if (options_.prior_sd(j) > 0.0) continue;
-      rhs -= system.col(j) * initial_(j);
-      system.row(j).setZero();
-      system.col(j).setZero();
-      system(j, j) = 1.0;
-      rhs(j) = initial_(j);
-    }
-    const Eigen::LLT<ParameterMatrix> factor(system);
-    if (factor.info() != Eigen::Success) return;
-    const ParameterVector solution = factor.solve(rhs);
+    ParameterMatrix system = whitened;
+    system.diagonal().array() += 1.0;
+    if (!factor.compute(system)) return;
+    ParameterVector once = pull, twice;
+    factor.solve_in_place(once);
+    twice = factor.solve(once);
+    const ParameterVector solution = initial_ + scale.cwiseProduct(once - twice);
     if (!solution.allFinite()) return;
     estimate_ = solution;
     for (int j = 0; j < m; ++j) estimate_(j) = std::clamp(estimate_(j), options_.lower(j), options_.upper(j));
     if (!update_covariance) return;
-    // The scores' variance shrunk as the data were: a direction the data do not inform keeps
-    // the prior's σ.
+    // The scores' variance shrunk as the data were, K = Ĩ₊G⁻¹ = I − G⁻¹: a direction the data do
+    // not inform keeps the prior's σ. Σ = S G⁻¹ (K M̃ K + I) G⁻¹ S, M̃ = S M S.
     const double degrees_of_freedom = static_cast<double>(blocks_) / static_cast<double>(blocks_ - 1);
-    ParameterMatrix meat = basis.transpose() * (degrees_of_freedom * score_variance_at(estimate_)) * basis;
-    meat = (kept.asDiagonal() * meat * kept.asDiagonal()).eval();
-    meat = (basis * meat * basis.transpose()).eval();
-    meat.diagonal() += prior_precision;
-    for (int j = 0; j < m; ++j)
-      if (!(options_.prior_sd(j) > 0.0)) meat.row(j).setZero(), meat.col(j).setZero();
-    const ParameterMatrix inverse = factor.solve(ParameterMatrix::Identity());
-    covariance_ = inverse * meat * inverse;
+    const ParameterMatrix inverse = factor.inverse();
+    const ParameterMatrix shrink = ParameterMatrix::Identity() - inverse;
+    const ParameterMatrix score_variance =
+        degrees_of_freedom * scale.asDiagonal() * score_variance_at(estimate_) * scale.asDiagonal();
+    ParameterMatrix meat = shrink * score_variance * shrink;
+    meat.diagonal().array() += 1.0;
+    const ParameterMatrix whitened_covariance = inverse * meat * inverse;
+    covariance_ = scale.asDiagonal() * whitened_covariance * scale.asDiagonal();
     covariance_ = 0.5 * (covariance_ + covariance_.transpose()).eval();
   }
 
