@@ -14,6 +14,7 @@
 
 #include <Eigen/LU>
 
+#include "test_plants.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -89,6 +90,45 @@ TEST(KalmanFilterOnASubset, ConvergesToTheSteadyStateGainOfTheRiccatiEquation) {
   EXPECT_NEAR(gain(0), expected(0), 1e-9 * std::abs(expected(0)));
   EXPECT_NEAR(gain(1), expected(1), 1e-9 * std::abs(expected(1)));
   EXPECT_GT(std::abs(gain(1)), 0.1) << "the velocity is estimated from the position";
+}
+
+// On a nonlinear plant the prediction's transition is the RK4 map of the model linearized at
+// each substep's start: P₁ = Φ P₀ Φᵀ with Φ within O(dt²) per substep, O(h·dt) over the sample,
+// of the true derivative of the filter's own state map (central differences of predict).
+double transition_error(double max_substep_s) {
+  using Plant = backstep::test::FourthOrderUnknown;
+  using NonlinearFilter = backstep::sim::StrictFeedbackKalmanFilter<Plant>;
+  using V = NonlinearFilter::Vector;
+  NonlinearFilter::Options options;
+  options.process_noise_intensity.setZero();
+  options.measurement_sd.setOnes();
+  options.initial_sd.setOnes();
+  options.max_substep_s = max_substep_s;
+  backstep::StrictFeedbackParameters<Plant> parameters;
+  parameters.theta << 0.4, -0.3, 0.2;
+  parameters.b << 1.2, -0.8, 0.9;
+  const V x0(0.3, -0.2, 0.4, 0.1);
+  const double u = 0.5, h = 0.05;
+  NonlinearFilter filter(Plant{}, options, x0);
+  filter.predict(u, h, parameters);
+  NonlinearFilter::Matrix difference;
+  for (int j = 0; j < 4; ++j) {
+    const double step = 1e-6;
+    NonlinearFilter up(Plant{}, options, x0 + step * V::Unit(j)), down(Plant{}, options, x0 - step * V::Unit(j));
+    up.predict(u, h, parameters);
+    down.predict(u, h, parameters);
+    difference.col(j) = (up.estimate() - down.estimate()) / (2.0 * step);
+  }
+  const NonlinearFilter::Matrix expected = difference * difference.transpose();  // P₀ = I
+  return (filter.covariance() - expected).norm() / expected.norm();
+}
+
+TEST(KalmanFilterOnASubset, TransitionIsTheLinearizedRk4StepOnANonlinearPlant) {
+  const double coarse = transition_error(0.025), fine = transition_error(0.00625);
+  EXPECT_LT(coarse, 1e-2);
+  EXPECT_LT(fine, 1e-3);
+  EXPECT_GT(coarse / fine, 3.0) << "the error falls as dt (4× here): " << coarse << " vs " << fine;
+  EXPECT_GT(coarse, 1e-8) << "the plant is nonlinear enough to tell the two apart";
 }
 
 TEST(KalmanFilterOnASubset, QuantizationAddsAStepSquaredOverTwelveToTheSensorVariance) {

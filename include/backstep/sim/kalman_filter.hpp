@@ -97,22 +97,14 @@ class StrictFeedbackKalmanFilter {
   /// Throws std::runtime_error ("diverged: ...") when the model, driven by u, leaves its domain
   /// within the period: a command no state of the model can follow.
   void predict(double u, double h, const Parameters& parameters) {
-    // The transition matrix is the exact derivative of the RK4 map, by one flow on duals.
-    std::array<Dual<double, n>, n> state;
-    for (int j = 0; j < n; ++j) state[j].set_variable(x_(j), j);
+    Matrix transition;
     try {
-      state = flow(state, u, h, parameters);
+      transition = flow(u, h, parameters);
     } catch (const std::domain_error& error) {
       throw std::runtime_error(std::string("diverged: driven by the command u = ") + std::to_string(u) +
                                ", the filter's model left its domain within one sample (" + error.what() + ")");
     }
-    Vector after;
-    Matrix transition;
-    for (int i = 0; i < n; ++i) {
-      after(i) = state[i].v;
-      for (int j = 0; j < n; ++j) transition(i, j) = state[i].d[j];
-    }
-    x_ = after.cwiseMax(options_.lower).cwiseMin(options_.upper);
+    x_ = x_.cwiseMax(options_.lower).cwiseMin(options_.upper);
     covariance_ = transition * covariance_ * transition.transpose();
     covariance_.diagonal() += h * options_.process_noise_intensity;
     if (!x_.allFinite() || !covariance_.allFinite())
@@ -125,25 +117,46 @@ class StrictFeedbackKalmanFilter {
 
  private:
 
-  // RK4 of the model over h in steps of at most max_substep_s.
-  template <class S>
-  std::array<S, n> flow(std::array<S, n> x, double u, double h, const Parameters& parameters) const {
+  // RK4 of the model over h in steps of at most max_substep_s, moving x_; returns the
+  // transition matrix. Each substep's is the RK4 map of the model linearized at the substep's
+  // start, A = ∂f/∂x from the first stage evaluated on duals (the other three stages run on
+  // doubles): the degree-4 Taylor polynomial of exp(A dt). Exact for a linear plant; on a
+  // nonlinear one within O(dt²) per substep of the map's own derivative, O(h·dt) over h.
+  Matrix flow(double u, double h, const Parameters& parameters) {
     const int steps = std::max(1, static_cast<int>(std::ceil(h / options_.max_substep_s)));
     const double dt = h / steps;
-    auto f = [&](const std::array<S, n>& state) { return strict_feedback_vector_field(plant_, parameters, state, u); };
-    auto plus = [](const std::array<S, n>& a, double scale, const std::array<S, n>& b) {
-      std::array<S, n> out;
+    using State = std::array<double, n>;
+    auto f = [&](const State& state) { return strict_feedback_vector_field(plant_, parameters, state, u); };
+    auto plus = [](const State& a, double scale, const State& b) {
+      State out;
       for (int i = 0; i < n; ++i) out[i] = a[i] + scale * b[i];
       return out;
     };
+    State x;
+    for (int i = 0; i < n; ++i) x[i] = x_(i);
+    Matrix transition = Matrix::Identity();
     for (int k = 0; k < steps; ++k) {
-      const std::array<S, n> k1 = f(x);
-      const std::array<S, n> k2 = f(plus(x, 0.5 * dt, k1));
-      const std::array<S, n> k3 = f(plus(x, 0.5 * dt, k2));
-      const std::array<S, n> k4 = f(plus(x, dt, k3));
+      std::array<Dual<double, n>, n> probe;
+      for (int j = 0; j < n; ++j) probe[j].set_variable(x[j], j);
+      const std::array<Dual<double, n>, n> slope = strict_feedback_vector_field(plant_, parameters, probe, u);
+      State k1;
+      Matrix jacobian_dt;
+      for (int i = 0; i < n; ++i) {
+        k1[i] = slope[i].v;
+        for (int j = 0; j < n; ++j) jacobian_dt(i, j) = dt * slope[i].d[j];
+      }
+      const State k2 = f(plus(x, 0.5 * dt, k1));
+      const State k3 = f(plus(x, 0.5 * dt, k2));
+      const State k4 = f(plus(x, dt, k3));
       for (int i = 0; i < n; ++i) x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+      Matrix taylor = Matrix::Identity() + jacobian_dt / 4.0;  // Horner: I + M(I + M/2(I + M/3(I + M/4)))
+      taylor = (Matrix::Identity() + jacobian_dt * taylor / 3.0).eval();
+      taylor = (Matrix::Identity() + jacobian_dt * taylor / 2.0).eval();
+      taylor = (Matrix::Identity() + jacobian_dt * taylor).eval();
+      transition = (taylor * transition).eval();
     }
-    return x;
+    for (int i = 0; i < n; ++i) x_(i) = x[i];
+    return transition;
   }
 
   Plant plant_;
