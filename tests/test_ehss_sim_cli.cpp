@@ -162,6 +162,21 @@ std::vector<std::string> lines_of(const std::string& text) {
   return lines;
 }
 
+// The comma-separated fields of one CSV line.
+std::vector<std::string> fields_of(const std::string& line) {
+  std::vector<std::string> fields;
+  std::stringstream stream(line);
+  std::string field;
+  while (std::getline(stream, field, ',')) fields.push_back(field);
+  return fields;
+}
+
+std::string joined(const std::vector<std::string>& parts, char separator) {
+  std::string out;
+  for (std::size_t i = 0; i < parts.size(); ++i) out += (i ? std::string(1, separator) : std::string()) + parts[i];
+  return out;
+}
+
 // The files in `folder` whose names contain ".tmp.": temporaries left behind.
 std::vector<std::string> temporaries_in(const fs::path& folder) {
   std::vector<std::string> found;
@@ -736,16 +751,16 @@ TEST_F(EhssSimCli, IdentifyDoesNotDependOnHowTheLogStarts) {
   ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 1 --duration 2 "
                 "--output-step 0.0002 --out log.csv", folder_).exit_code, 0);
   // The same log with the first row's command set to 0.
-  std::string text = read_file(folder_ / "log.csv");
-  const std::size_t header_end = text.find('\n');
-  std::size_t column = 0;
-  for (std::size_t at = 0; at < header_end && text.compare(at, 2, "u,") != 0; at = text.find(',', at) + 1) ++column;
-  std::size_t field = header_end + 1;
-  for (std::size_t c = 0; c < column; ++c) field = text.find(',', field) + 1;
-  const std::size_t field_end = text.find(',', field);
-  ASSERT_GT(std::stod(text.substr(field, field_end - field)), 1e-4) << "the first command is not small";
-  text.replace(field, field_end - field, "0");
-  write_file(folder_ / "started.csv", text);
+  std::vector<std::string> lines = lines_of(read_file(folder_ / "log.csv"));
+  ASSERT_GE(lines.size(), 2u);
+  const std::vector<std::string> header = fields_of(lines[0]);
+  std::vector<std::string> first_row = fields_of(lines[1]);
+  const std::size_t u = static_cast<std::size_t>(std::find(header.begin(), header.end(), "u") - header.begin());
+  ASSERT_LT(u, first_row.size());
+  ASSERT_GT(std::stod(first_row[u]), 1e-4) << "the first command is not small";
+  first_row[u] = "0";
+  lines[1] = joined(first_row, ',');
+  write_file(folder_ / "started.csv", joined(lines, '\n') + "\n");
   const Result original = run("identify --log log.csv", folder_);
   const Result started = run("identify --log started.csv", folder_);
   ASSERT_EQ(original.exit_code, 0) << original.err;
