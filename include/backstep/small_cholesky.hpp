@@ -20,34 +20,35 @@ class SmallCholesky {
   /// Factors the lower triangle of `g`; false (and the factor unusable) unless g is positive
   /// definite to working precision.
   bool compute(const Matrix& g) {
-    for (int j = 0; j < N; ++j) {
-      double pivot = g(j, j);
-      for (int k = 0; k < j; ++k) pivot -= factor_[j][k] * factor_[j][k];
-      if (!(pivot > 0.0) || !std::isfinite(pivot)) return ok_ = false;
-      const double diagonal = std::sqrt(pivot);
-      factor_[j][j] = diagonal;
-      inverse_diagonal_[j] = 1.0 / diagonal;
-      for (int i = j + 1; i < N; ++i) {
-        double entry = g(i, j);
-        for (int k = 0; k < j; ++k) entry -= factor_[i][k] * factor_[j][k];
-        factor_[i][j] = entry * inverse_diagonal_[j];
-      }
+    ok_ = true;
+    for (int j = 0; j < N && ok_; ++j) factor_column(g, j);
+    return ok_;
+  }
+  /// `first.compute(g)` and `second.compute(h)` (two distinct objects) with their columns
+  /// interleaved: each column waits on a square root and a division, and the two factors'
+  /// waits overlap. The factors are exactly compute()'s.
+  static void compute_pair(SmallCholesky& first, const Matrix& g, SmallCholesky& second, const Matrix& h) {
+    first.ok_ = second.ok_ = true;
+    for (int j = 0; j < N && (first.ok_ || second.ok_); ++j) {
+      if (first.ok_) first.factor_column(g, j);
+      if (second.ok_) second.factor_column(h, j);
     }
-    return ok_ = true;
   }
   bool ok() const { return ok_; }
 
-  /// v ← G⁻¹ v.
+  /// v ← G⁻¹ v. Both substitutions update the entries still to come as each one is final (the
+  /// column form): the chain of dependent operations is then one multiply-subtract per entry,
+  /// not a sum over the row.
   void solve_in_place(Vector& v) const {
     for (int i = 0; i < N; ++i) {
-      double entry = v(i);
-      for (int k = 0; k < i; ++k) entry -= factor_[i][k] * v(k);
-      v(i) = entry * inverse_diagonal_[i];
+      const double entry = v(i) * inverse_diagonal_[i];
+      v(i) = entry;
+      for (int k = i + 1; k < N; ++k) v(k) -= factor_[k][i] * entry;
     }
     for (int i = N - 1; i >= 0; --i) {
-      double entry = v(i);
-      for (int k = i + 1; k < N; ++k) entry -= factor_[k][i] * v(k);
-      v(i) = entry * inverse_diagonal_[i];
+      const double entry = v(i) * inverse_diagonal_[i];
+      v(i) = entry;
+      for (int k = 0; k < i; ++k) v(k) -= factor_[i][k] * entry;
     }
   }
   Vector solve(Vector v) const {
@@ -66,6 +67,24 @@ class SmallCholesky {
   }
 
  private:
+  // Column j of L from g and columns 0..j−1; clears ok_ at a pivot that is not positive.
+  void factor_column(const Matrix& g, int j) {
+    double pivot = g(j, j);
+    for (int k = 0; k < j; ++k) pivot -= factor_[j][k] * factor_[j][k];
+    if (!(pivot > 0.0) || !std::isfinite(pivot)) {
+      ok_ = false;
+      return;
+    }
+    const double diagonal = std::sqrt(pivot);
+    factor_[j][j] = diagonal;
+    inverse_diagonal_[j] = 1.0 / diagonal;
+    for (int i = j + 1; i < N; ++i) {
+      double entry = g(i, j);
+      for (int k = 0; k < j; ++k) entry -= factor_[i][k] * factor_[j][k];
+      factor_[i][j] = entry * inverse_diagonal_[j];
+    }
+  }
+
   double factor_[N][N] = {};  // L, row-major, lower triangle
   double inverse_diagonal_[N] = {};
   bool ok_ = false;
