@@ -326,32 +326,57 @@ class ParameterIdentifier {
     StateVector known_slopes[n];            // known_slopes[l](i) = ∂k_i/∂x̂_l
     for (int l = 0; l < n; ++l) {
       StateVector probe = at;
-      const double step = 1e-6 * std::max(1.0, std::abs(at(l)));
-      probe(l) += step;
+      probe(l) += 1e-6 * std::max(1.0, std::abs(at(l)));
+      const double per_step = 1.0 / (probe(l) - at(l));  // the step actually taken; one division
       terms(probe, last_input_, shifted);
-      slopes[l] = (shifted.regressor - centre.regressor) / step;
-      known_slopes[l] = (shifted.known - centre.known) / step;
+      slopes[l] = (shifted.regressor - centre.regressor) * per_step;
+      known_slopes[l] = (shifted.known - centre.known) * per_step;
     }
     ParameterVector moment_here = ParameterVector::Zero();
     ParameterMatrix information_here = ParameterMatrix::Zero();
     for (int i = 0; i < n; ++i) {
       const auto psi = filtered_regressor_.col(i);
       if (psi.isZero(0.0)) continue;
-      Eigen::Matrix<double, m, n> jacobian;
-      StateVector known_gradient;
-      for (int l = 0; l < n; ++l) {
-        jacobian.col(l) = slopes[l].col(i);
-        known_gradient(l) = known_slopes[l](i);
+      // A step's regressor involves few of ϑ's entries and few states: the sums below run over
+      // the entries that are not zero at this sample only (the others add exact zeros).
+      std::array<int, n> states{};  // l with ∂ψ_i/∂x̂_l ≠ 0
+      int state_count = 0;
+      for (int l = 0; l < n; ++l)
+        if (!slopes[l].col(i).isZero(0.0)) states[state_count++] = l;
+      std::array<int, m> entries{};  // j with ψ_i^f(j) ≠ 0 or ∂ψ_i(j)/∂x̂ ≠ 0
+      int entry_count = 0;
+      for (int j = 0; j < m; ++j) {
+        bool active = psi(j) != 0.0;
+        for (int c = 0; c < state_count && !active; ++c) active = slopes[states[c]](j, i) != 0.0;
+        if (active) entries[entry_count++] = j;
       }
-      // Fixed-size lazy products: Eigen's blocked GEMM costs more than the arithmetic at 9 × 5.
-      const Eigen::Matrix<double, m, n> jacobian_noise = jacobian.lazyProduct(noise_a);
-      const ParameterMatrix noise_in_regressor = jacobian_noise.lazyProduct(jacobian.transpose());
-      const ParameterVector noise_cross =
-          jacobian * (options_.filter_rate * (noise_b.col(i) - noise_a.col(i)) - noise_a * known_gradient);
+      StateVector known_gradient;
+      for (int l = 0; l < n; ++l) known_gradient(l) = known_slopes[l](i);
+      const StateVector cross_weights =
+          options_.filter_rate * (noise_b.col(i) - noise_a.col(i)) - noise_a * known_gradient;
       const double weight = 1.0 / (options_.equation_sd(i) * options_.equation_sd(i));
       const double y = regression_.y(i);
-      information_here.noalias() += weight * (psi * psi.transpose() - noise_in_regressor);
-      moment_here.noalias() += weight * (psi * y - noise_cross);
+      // (J A)(j, ·) on the active states, then J A Jᵀ and J c on the active entries.
+      double jacobian_noise[m][n];
+      for (int a = 0; a < entry_count; ++a)
+        for (int c2 = 0; c2 < state_count; ++c2) {
+          double sum = 0.0;
+          for (int c1 = 0; c1 < state_count; ++c1)
+            sum += slopes[states[c1]](entries[a], i) * noise_a(states[c1], states[c2]);
+          jacobian_noise[a][c2] = sum;
+        }
+      for (int a = 0; a < entry_count; ++a) {
+        const int row = entries[a];
+        double cross = 0.0;
+        for (int c = 0; c < state_count; ++c) cross += slopes[states[c]](row, i) * cross_weights(states[c]);
+        moment_here(row) += weight * (psi(row) * y - cross);
+        for (int b = 0; b < entry_count; ++b) {
+          const int column = entries[b];
+          double noise = 0.0;
+          for (int c = 0; c < state_count; ++c) noise += jacobian_noise[a][c] * slopes[states[c]](column, i);
+          information_here(row, column) += weight * (psi(row) * psi(column) - noise);
+        }
+      }
     }
     information_ += information_here;
     moment_ += moment_here;
@@ -401,18 +426,22 @@ class ParameterIdentifier {
     const ParameterVector& scale = options_.prior_sd;
     ParameterMatrix whitened = scale.asDiagonal() * information_ * scale.asDiagonal();
     const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
-    SmallCholesky<m> factor;
     ParameterMatrix definiteness_probe = whitened;
     for (int j = 0; j < m; ++j)
       if (!(scale(j) > 0.0)) definiteness_probe(j, j) = 1.0;  // a fixed parameter's empty row
-    if (!factor.compute(definiteness_probe)) {
+    ParameterMatrix system = whitened;
+    system.diagonal().array() += 1.0;
+    SmallCholesky<m> probe, factor;  // factored together: G's factor is the one used if Ĩ > 0
+    SmallCholesky<m>::compute_pair(probe, definiteness_probe, factor, system);
+    if (!probe.ok()) {
       const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(whitened);
       whitened = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
                  eigen.eigenvectors().transpose();
+      system = whitened;
+      system.diagonal().array() += 1.0;
+      factor.compute(system);
     }
-    ParameterMatrix system = whitened;
-    system.diagonal().array() += 1.0;
-    if (!factor.compute(system)) return;
+    if (!factor.ok()) return;
     ParameterVector once = pull, twice;
     factor.solve_in_place(once);
     twice = factor.solve(once);
