@@ -80,14 +80,15 @@ class StrictFeedbackKalmanFilter {
       if (!std::isfinite(y(i)))
         throw std::invalid_argument("StrictFeedbackKalmanFilter::correct: measurement " + std::to_string(i + 1) +
                                     " is not finite");
-      const double innovation_variance = covariance_(i, i) + sensor_variance_(i);
-      const Vector gain = covariance_.col(i) / innovation_variance;
+      const Vector column = covariance_.col(i);
+      const double innovation_variance = column(i) + sensor_variance_(i);
+      const Vector gain = column * (1.0 / innovation_variance);
       x_ += gain * (y(i) - x_(i));
-      // Joseph form (I − k e_iᵀ) P (I − k e_iᵀ)ᵀ + k r kᵀ: stays symmetric positive semidefinite.
-      Matrix i_minus_k = Matrix::Identity();
-      i_minus_k.col(i) -= gain;
-      covariance_ = (i_minus_k * covariance_ * i_minus_k.transpose()).eval();
-      covariance_.noalias() += sensor_variance_(i) * gain * gain.transpose();
+      // The Joseph form (I − k e_iᵀ) P (I − k e_iᵀ)ᵀ + k r kᵀ expanded into its rank-one terms,
+      // P − k P_iᵀ − P_i kᵀ + (P_ii + r) k kᵀ: exactly symmetric, at a third of the products' cost.
+      covariance_.noalias() -= gain * column.transpose();
+      covariance_.noalias() -= column * gain.transpose();
+      covariance_.noalias() += innovation_variance * gain * gain.transpose();
     }
     x_ = x_.cwiseMax(options_.lower).cwiseMin(options_.upper);
     return x_;
@@ -149,11 +150,13 @@ class StrictFeedbackKalmanFilter {
       const State k3 = f(plus(x, 0.5 * dt, k2));
       const State k4 = f(plus(x, dt, k3));
       for (int i = 0; i < n; ++i) x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-      Matrix taylor = Matrix::Identity() + jacobian_dt / 4.0;  // Horner: I + M(I + M/2(I + M/3(I + M/4)))
-      taylor = (Matrix::Identity() + jacobian_dt * taylor / 3.0).eval();
-      taylor = (Matrix::Identity() + jacobian_dt * taylor / 2.0).eval();
-      taylor = (Matrix::Identity() + jacobian_dt * taylor).eval();
-      transition = (taylor * transition).eval();
+      // I + M + M²/2 + M³/6 + M⁴/24 = I + M + M²(I/2 + M/6 + M²/24): two products, not Horner's three.
+      const Matrix squared = jacobian_dt.lazyProduct(jacobian_dt);
+      Matrix tail = jacobian_dt * (1.0 / 6.0) + squared * (1.0 / 24.0);  // products, not 50 divisions
+      tail.diagonal().array() += 0.5;
+      Matrix taylor = jacobian_dt + squared.lazyProduct(tail);
+      taylor.diagonal().array() += 1.0;
+      transition = taylor.lazyProduct(transition).eval();
     }
     for (int i = 0; i < n; ++i) x_(i) = x[i];
     return transition;
