@@ -335,9 +335,12 @@ struct SolverBase : CallbackRecord {
                "SUNContext_PushErrHandler");
 #endif
   }
-  // A serial N_Vector of `length` entries copied from `values`.
+  // A serial N_Vector of `length` entries copied from `values`, with the fused operations on:
+  // without them every linear combination of a Runge–Kutta stage runs as a chain of N_VLinearSum
+  // calls, which at a handful of entries costs more than the arithmetic (docs/performance.md).
   VectorHandle new_vector(sunindextype length, const double* values) const {
     VectorHandle vector(created(N_VNew_Serial(length, context.get()), "N_VNew_Serial"));
+    check_core(N_VEnableFusedOps_Serial(vector.get(), SUNTRUE), "N_VEnableFusedOps_Serial");
     std::copy(values, values + length, N_VGetArrayPointer(vector.get()));
     return vector;
   }
