@@ -277,7 +277,10 @@ def _run_interruptibly(options):
     worker = threading.Thread(target=target, name="backstep-simulate", daemon=True)
     worker.start()
     try:
-        worker.join()
+        # The kernel may hand a process-directed SIGINT to any thread, and one taken by another
+        # thread does not wake a blocked join: waking every 0.1 s lets its handler run promptly.
+        while worker.is_alive():
+            worker.join(0.1)
     except KeyboardInterrupt:
         stop.request()
         worker.join()

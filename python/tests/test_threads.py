@@ -43,3 +43,16 @@ def test_ctrl_c_stops_a_running_simulation_at_once():
     assert time.perf_counter() - started < 10
     # The package still works afterwards.
     assert ehss.simulate(duration=0.01).metrics["rows"] == 11
+
+
+def test_ctrl_c_taken_by_another_thread_stops_the_run_at_once():
+    # A process-directed SIGINT may land on any thread (here, the timer's own); the handler then
+    # runs in the main thread only when that thread wakes, so a blocked wait would hold it
+    # until the whole run had ended.
+    timer = threading.Timer(0.3, lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
+    started = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
+    timer.join()
+    assert time.perf_counter() - started < 10
