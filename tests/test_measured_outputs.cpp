@@ -92,42 +92,90 @@ TEST(KalmanFilterOnASubset, ConvergesToTheSteadyStateGainOfTheRiccatiEquation) {
   EXPECT_GT(std::abs(gain(1)), 0.1) << "the velocity is estimated from the position";
 }
 
-// On a nonlinear plant the prediction's transition is the RK4 map of the model linearized at
-// each substep's start: P₁ = Φ P₀ Φᵀ with Φ within O(dt²) per substep, O(h·dt) over the sample,
-// of the true derivative of the filter's own state map (central differences of predict).
-double transition_error(double max_substep_s) {
-  using Plant = backstep::test::FourthOrderUnknown;
-  using NonlinearFilter = backstep::sim::StrictFeedbackKalmanFilter<Plant>;
-  using V = NonlinearFilter::Vector;
+// On a nonlinear plant the prediction's transition is the RK4 map of the model linearized at the
+// sample's start, Φ = T(A dt)^N with A = ∂f/∂x at x₀ and T the degree-4 Taylor polynomial of exp,
+// so P₁ = Φ P₀ Φᵀ; it is within O(h²) of the true derivative of the filter's own state map.
+using NonlinearPlant = backstep::test::FourthOrderUnknown;
+using NonlinearFilter = backstep::sim::StrictFeedbackKalmanFilter<NonlinearPlant>;
+
+struct NonlinearPrediction {
   NonlinearFilter::Options options;
-  options.process_noise_intensity.setZero();
-  options.measurement_sd.setOnes();
-  options.initial_sd.setOnes();
-  options.max_substep_s = max_substep_s;
-  backstep::StrictFeedbackParameters<Plant> parameters;
-  parameters.theta << 0.4, -0.3, 0.2;
-  parameters.b << 1.2, -0.8, 0.9;
-  const V x0(0.3, -0.2, 0.4, 0.1);
-  const double u = 0.5, h = 0.05;
-  NonlinearFilter filter(Plant{}, options, x0);
-  filter.predict(u, h, parameters);
-  NonlinearFilter::Matrix difference;
-  for (int j = 0; j < 4; ++j) {
-    const double step = 1e-6;
-    NonlinearFilter up(Plant{}, options, x0 + step * V::Unit(j)), down(Plant{}, options, x0 - step * V::Unit(j));
-    up.predict(u, h, parameters);
-    down.predict(u, h, parameters);
-    difference.col(j) = (up.estimate() - down.estimate()) / (2.0 * step);
+  backstep::StrictFeedbackParameters<NonlinearPlant> parameters;
+  NonlinearFilter::Vector x0{0.3, -0.2, 0.4, 0.1};
+  double u = 0.5;
+
+  explicit NonlinearPrediction(double max_substep_s) {
+    options.process_noise_intensity.setZero();
+    options.measurement_sd.setOnes();
+    options.initial_sd.setOnes();  // P₀ = I
+    options.max_substep_s = max_substep_s;
+    parameters.theta << 0.4, -0.3, 0.2;
+    parameters.b << 1.2, -0.8, 0.9;
   }
-  const NonlinearFilter::Matrix expected = difference * difference.transpose();  // P₀ = I
-  return (filter.covariance() - expected).norm() / expected.norm();
+  NonlinearFilter::Matrix covariance_after(double h) const {
+    NonlinearFilter filter(NonlinearPlant{}, options, x0);
+    filter.predict(u, h, parameters);
+    return filter.covariance();
+  }
+  // ∂/∂x₀ of the filter's state after h, by central differences of predict itself.
+  NonlinearFilter::Matrix state_map_derivative(double h) const {
+    NonlinearFilter::Matrix difference;
+    for (int j = 0; j < 4; ++j) {
+      const double step = 1e-6;
+      NonlinearFilter up(NonlinearPlant{}, options, x0 + step * NonlinearFilter::Vector::Unit(j));
+      NonlinearFilter down(NonlinearPlant{}, options, x0 - step * NonlinearFilter::Vector::Unit(j));
+      up.predict(u, h, parameters);
+      down.predict(u, h, parameters);
+      difference.col(j) = (up.estimate() - down.estimate()) / (2.0 * step);
+    }
+    return difference;
+  }
+  // ∂f/∂x at x₀ by central differences of the vector field on doubles.
+  NonlinearFilter::Matrix jacobian() const {
+    auto field = [&](const NonlinearFilter::Vector& x) {
+      const std::array<double, 4> state{x(0), x(1), x(2), x(3)};
+      const auto f = backstep::strict_feedback_vector_field(NonlinearPlant{}, parameters, state, u);
+      return NonlinearFilter::Vector(f[0], f[1], f[2], f[3]);
+    };
+    NonlinearFilter::Matrix a;
+    for (int j = 0; j < 4; ++j) {
+      const double step = 1e-6;
+      a.col(j) = (field(x0 + step * NonlinearFilter::Vector::Unit(j)) -
+                  field(x0 - step * NonlinearFilter::Vector::Unit(j))) / (2.0 * step);
+    }
+    return a;
+  }
+};
+
+TEST(KalmanFilterOnASubset, TransitionIsTheRk4MapOfTheModelLinearizedAtTheSampleStart) {
+  const double h = 0.05;
+  const int substeps = 4;
+  const NonlinearPrediction prediction(h / substeps);
+  const NonlinearFilter::Matrix m = prediction.jacobian() * (h / substeps);
+  NonlinearFilter::Matrix taylor = NonlinearFilter::Matrix::Identity(), term = taylor;
+  for (int k = 1; k <= 4; ++k) {
+    term = term * m / static_cast<double>(k);
+    taylor += term;
+  }
+  NonlinearFilter::Matrix phi = NonlinearFilter::Matrix::Identity();
+  for (int k = 0; k < substeps; ++k) phi = taylor * phi;
+  const NonlinearFilter::Matrix expected = phi * phi.transpose();
+  const NonlinearFilter::Matrix covariance = prediction.covariance_after(h);
+  EXPECT_LT((covariance - expected).norm(), 1e-8 * expected.norm());
 }
 
-TEST(KalmanFilterOnASubset, TransitionIsTheLinearizedRk4StepOnANonlinearPlant) {
-  const double coarse = transition_error(0.025), fine = transition_error(0.00625);
+TEST(KalmanFilterOnASubset, TransitionIsWithinHSquaredOfTheStateMapsDerivative) {
+  // The substep fixed at h/4: the difference from the true derivative is the linearization's
+  // drift over the sample, O(h²), not the RK4 truncation.
+  auto relative_error = [](double h) {
+    const NonlinearPrediction prediction(h / 4.0);
+    const NonlinearFilter::Matrix d = prediction.state_map_derivative(h);
+    const NonlinearFilter::Matrix expected = d * d.transpose();
+    return (prediction.covariance_after(h) - expected).norm() / expected.norm();
+  };
+  const double coarse = relative_error(0.05), fine = relative_error(0.025);
   EXPECT_LT(coarse, 1e-2);
-  EXPECT_LT(fine, 1e-3);
-  EXPECT_GT(coarse / fine, 3.0) << "the error falls as dt (4× here): " << coarse << " vs " << fine;
+  EXPECT_GT(coarse / fine, 3.0) << "the error falls as h² (4× here): " << coarse << " vs " << fine;
   EXPECT_GT(coarse, 1e-8) << "the plant is nonlinear enough to tell the two apart";
 }
 

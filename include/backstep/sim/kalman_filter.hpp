@@ -119,10 +119,11 @@ class StrictFeedbackKalmanFilter {
  private:
 
   // RK4 of the model over h in steps of at most max_substep_s, moving x_; returns the
-  // transition matrix. Each substep's is the RK4 map of the model linearized at the substep's
-  // start, A = ∂f/∂x from the first stage evaluated on duals (the other three stages run on
-  // doubles): the degree-4 Taylor polynomial of exp(A dt). Exact for a linear plant; on a
-  // nonlinear one within O(dt²) per substep of the map's own derivative, O(h·dt) over h.
+  // transition matrix: the RK4 map of the model linearized at the sample's start, A = ∂f/∂x
+  // from the first stage of the first substep evaluated on duals (every other stage runs on
+  // doubles), i.e. T(A dt)^steps with T the degree-4 Taylor polynomial of exp. Exact for a
+  // linear plant; on a nonlinear one within O(h²) of the map's own derivative (the standard
+  // EKF linearization at the prior estimate), at one Jacobian per sample.
   Matrix flow(double u, double h, const Parameters& parameters) {
     const int steps = std::max(1, static_cast<int>(std::ceil(h / options_.max_substep_s)));
     const double dt = h / steps;
@@ -135,31 +136,49 @@ class StrictFeedbackKalmanFilter {
     };
     State x;
     for (int i = 0; i < n; ++i) x[i] = x_(i);
-    Matrix transition = Matrix::Identity();
+    std::array<Dual<double, n>, n> probe;
+    for (int j = 0; j < n; ++j) probe[j].set_variable(x[j], j);
+    const std::array<Dual<double, n>, n> slope = strict_feedback_vector_field(plant_, parameters, probe, u);
+    State k1;
+    Matrix jacobian_dt;
+    for (int i = 0; i < n; ++i) {
+      k1[i] = slope[i].v;
+      for (int j = 0; j < n; ++j) jacobian_dt(i, j) = dt * slope[i].d[j];
+    }
     for (int k = 0; k < steps; ++k) {
-      std::array<Dual<double, n>, n> probe;
-      for (int j = 0; j < n; ++j) probe[j].set_variable(x[j], j);
-      const std::array<Dual<double, n>, n> slope = strict_feedback_vector_field(plant_, parameters, probe, u);
-      State k1;
-      Matrix jacobian_dt;
-      for (int i = 0; i < n; ++i) {
-        k1[i] = slope[i].v;
-        for (int j = 0; j < n; ++j) jacobian_dt(i, j) = dt * slope[i].d[j];
-      }
+      if (k > 0) k1 = f(x);
       const State k2 = f(plus(x, 0.5 * dt, k1));
       const State k3 = f(plus(x, 0.5 * dt, k2));
       const State k4 = f(plus(x, dt, k3));
       for (int i = 0; i < n; ++i) x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-      // I + M + M²/2 + M³/6 + M⁴/24 = I + M + M²(I/2 + M/6 + M²/24): two products, not Horner's three.
-      const Matrix squared = jacobian_dt.lazyProduct(jacobian_dt);
-      Matrix tail = jacobian_dt * (1.0 / 6.0) + squared * (1.0 / 24.0);  // products, not 50 divisions
-      tail.diagonal().array() += 0.5;
-      Matrix taylor = jacobian_dt + squared.lazyProduct(tail);
-      taylor.diagonal().array() += 1.0;
-      transition = taylor.lazyProduct(transition).eval();
     }
     for (int i = 0; i < n; ++i) x_(i) = x[i];
-    return transition;
+    // I + M + M²/2 + M³/6 + M⁴/24 = I + M + M²(I/2 + M/6 + M²/24): two products, not Horner's three.
+    const Matrix squared = jacobian_dt.lazyProduct(jacobian_dt);
+    Matrix tail = jacobian_dt * (1.0 / 6.0) + squared * (1.0 / 24.0);  // products, not 50 divisions
+    tail.diagonal().array() += 0.5;
+    Matrix taylor = jacobian_dt + squared.lazyProduct(tail);
+    taylor.diagonal().array() += 1.0;
+    return power(taylor, steps);
+  }
+
+  // a^k by repeated squaring: ⌈log₂ k⌉ + (ones in k) − 1 products (2 for the usual 4 substeps).
+  static Matrix power(Matrix a, int k) {
+    Matrix out = Matrix::Identity();
+    bool first = true;
+    while (true) {
+      if (k & 1) {
+        if (first) {
+          out = a;
+          first = false;
+        } else {
+          out = out.lazyProduct(a).eval();
+        }
+      }
+      k >>= 1;
+      if (k == 0) return out;
+      a = a.lazyProduct(a).eval();
+    }
   }
 
   Plant plant_;
