@@ -162,7 +162,7 @@ class StrictFeedbackKalmanFilter {
     return power(taylor, steps);
   }
 
-  // a^k by repeated squaring: ⌈log₂ k⌉ + (ones in k) − 1 products (2 for the usual 4 substeps).
+  // a^k by repeated squaring: ⌊log₂ k⌋ + (ones in k) − 1 products (2 for the usual 4 substeps).
   static Matrix power(Matrix a, int k) {
     Matrix out = Matrix::Identity();
     bool first = true;
