@@ -32,15 +32,21 @@ def test_python_code_runs_while_a_simulation_runs_in_another_thread():
     assert longest_pause < elapsed / 3, f"the loop paused {longest_pause:.3f} s of {elapsed:.3f} s"
 
 
-def test_ctrl_c_stops_a_running_simulation_at_once():
-    # About a minute of simulation; SIGINT (what Ctrl-C and a notebook's interrupt send) after 0.3 s.
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+def interrupted_run_seconds(send_sigint):
+    """Wall time of a minute-long simulation that send_sigint interrupts after 0.3 s, which
+    must raise KeyboardInterrupt."""
+    timer = threading.Timer(0.3, send_sigint)
     started = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
         ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
     timer.join()
-    assert time.perf_counter() - started < 10
+    return time.perf_counter() - started
+
+
+def test_ctrl_c_stops_a_running_simulation_at_once():
+    # SIGINT is what Ctrl-C and a notebook's interrupt send, to the process.
+    assert interrupted_run_seconds(lambda: os.kill(os.getpid(), signal.SIGINT)) < 10
     # The package still works afterwards.
     assert ehss.simulate(duration=0.01).metrics["rows"] == 11
 
@@ -49,10 +55,4 @@ def test_ctrl_c_taken_by_another_thread_stops_the_run_at_once():
     # A process-directed SIGINT may land on any thread (here, the timer's own); the handler then
     # runs in the main thread only when that thread wakes, so a blocked wait would hold it
     # until the whole run had ended.
-    timer = threading.Timer(0.3, lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
-    started = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
-    timer.join()
-    assert time.perf_counter() - started < 10
+    assert interrupted_run_seconds(lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT)) < 10
