@@ -119,31 +119,28 @@ struct NonlinearPrediction {
   }
   // ∂/∂x₀ of the filter's state after h, by central differences of predict itself.
   NonlinearFilter::Matrix state_map_derivative(double h) const {
-    NonlinearFilter::Matrix difference;
-    for (int j = 0; j < 4; ++j) {
-      const double step = 1e-6;
-      NonlinearFilter up(NonlinearPlant{}, options, x0 + step * NonlinearFilter::Vector::Unit(j));
-      NonlinearFilter down(NonlinearPlant{}, options, x0 - step * NonlinearFilter::Vector::Unit(j));
-      up.predict(u, h, parameters);
-      down.predict(u, h, parameters);
-      difference.col(j) = (up.estimate() - down.estimate()) / (2.0 * step);
-    }
-    return difference;
+    return central_differences([&](const NonlinearFilter::Vector& x) {
+      NonlinearFilter filter(NonlinearPlant{}, options, x);
+      filter.predict(u, h, parameters);
+      return NonlinearFilter::Vector(filter.estimate());
+    });
   }
   // ∂f/∂x at x₀ by central differences of the vector field on doubles.
   NonlinearFilter::Matrix jacobian() const {
-    auto field = [&](const NonlinearFilter::Vector& x) {
+    return central_differences([&](const NonlinearFilter::Vector& x) {
       const std::array<double, 4> state{x(0), x(1), x(2), x(3)};
       const auto f = backstep::strict_feedback_vector_field(NonlinearPlant{}, parameters, state, u);
       return NonlinearFilter::Vector(f[0], f[1], f[2], f[3]);
-    };
-    NonlinearFilter::Matrix a;
-    for (int j = 0; j < 4; ++j) {
-      const double step = 1e-6;
-      a.col(j) = (field(x0 + step * NonlinearFilter::Vector::Unit(j)) -
-                  field(x0 - step * NonlinearFilter::Vector::Unit(j))) / (2.0 * step);
-    }
-    return a;
+    });
+  }
+  template <class Map>
+  NonlinearFilter::Matrix central_differences(const Map& map) const {
+    const double step = 1e-6;
+    NonlinearFilter::Matrix out;
+    for (int j = 0; j < 4; ++j)
+      out.col(j) = (map(x0 + step * NonlinearFilter::Vector::Unit(j)) -
+                    map(x0 - step * NonlinearFilter::Vector::Unit(j))) / (2.0 * step);
+    return out;
   }
 };
 

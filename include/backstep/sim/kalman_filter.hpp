@@ -162,23 +162,16 @@ class StrictFeedbackKalmanFilter {
     return power(taylor, steps);
   }
 
-  // a^k by repeated squaring: ⌊log₂ k⌋ + (ones in k) − 1 products (2 for the usual 4 substeps).
+  // a^k (k ≥ 1) by repeated squaring: ⌊log₂ k⌋ + (ones in k) − 1 products (2 for the usual
+  // 4 substeps).
   static Matrix power(Matrix a, int k) {
-    Matrix out = Matrix::Identity();
-    bool first = true;
-    while (true) {
-      if (k & 1) {
-        if (first) {
-          out = a;
-          first = false;
-        } else {
-          out = out.lazyProduct(a).eval();
-        }
-      }
-      k >>= 1;
-      if (k == 0) return out;
+    for (; (k & 1) == 0; k >>= 1) a = a.lazyProduct(a).eval();
+    Matrix out = a;
+    while ((k >>= 1) != 0) {
       a = a.lazyProduct(a).eval();
+      if (k & 1) out = out.lazyProduct(a).eval();
     }
+    return out;
   }
 
   Plant plant_;
