@@ -97,4 +97,49 @@ TEST(SmallCholesky, ThePairFactorsEachAsComputeDoes) {
   EXPECT_FALSE(paired_g.ok());
 }
 
+// A block-diagonal matrix factored by its blocks: the factor's blocks and the solves are the
+// dense loops' own, bit for bit (the terms skipped are products with exact zeros), the entries
+// outside the blocks are never read, and a block that is not positive definite fails the
+// whole factor as the dense one does.
+TEST(SmallCholesky, FactorsABlockDiagonalMatrixBlockByBlockAsTheDenseLoopsDo) {
+  std::mt19937_64 rng(20261226);
+  std::normal_distribution<double> normal;
+  backstep::SmallCholesky<9>::Blocks blocks;
+  const int starts[] = {0, 3, 4, 9};  // blocks [0, 3), [3, 4), [4, 9)
+  for (int b = 0; b < 3; ++b)
+    for (int j = starts[b]; j < starts[b + 1]; ++j) {
+      blocks.begin[j] = starts[b];
+      blocks.end[j] = starts[b + 1];
+    }
+  Eigen::Matrix<double, 9, 9> g = Eigen::Matrix<double, 9, 9>::Zero();
+  g.block<3, 3>(0, 0) = random_spd<3>(rng, 1e3);
+  g(3, 3) = 2.5;
+  g.block<5, 5>(4, 4) = random_spd<5>(rng, 1e5);
+  Eigen::Matrix<double, 9, 1> v;
+  for (int i = 0; i < 9; ++i) v(i) = normal(rng);
+  backstep::SmallCholesky<9> dense, by_blocks;
+  ASSERT_TRUE(dense.compute(g));
+  Eigen::Matrix<double, 9, 9> outside_unread = g;
+  for (int i = 0; i < 9; ++i)
+    for (int j = 0; j < 9; ++j)
+      if (j < blocks.begin[i] || j >= blocks.end[i]) outside_unread(i, j) = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_TRUE(by_blocks.compute(outside_unread, blocks));
+  EXPECT_EQ(by_blocks.solve(v), dense.solve(v));
+  EXPECT_EQ(by_blocks.inverse(), dense.inverse());
+
+  backstep::SmallCholesky<9> probe, factor;
+  Eigen::Matrix<double, 9, 9> shifted = outside_unread;
+  shifted.diagonal().array() += 1.0;
+  backstep::SmallCholesky<9>::compute_pair(probe, outside_unread, factor, shifted, blocks);
+  ASSERT_TRUE(probe.ok() && factor.ok());
+  EXPECT_EQ(probe.solve(v), dense.solve(v));
+
+  Eigen::Matrix<double, 9, 9> indefinite = outside_unread;
+  indefinite(3, 3) = -1.0;  // the middle block
+  EXPECT_FALSE(by_blocks.compute(indefinite, blocks));
+  indefinite(3, 3) = 2.5;
+  indefinite(8, 8) = -1.0;  // the last
+  EXPECT_FALSE(by_blocks.compute(indefinite, blocks));
+}
+
 }  // namespace

@@ -350,6 +350,7 @@ class ParameterIdentifier {
         for (int c = 0; c < state_count && !active; ++c) active = slopes[states[c]](j, i) != 0.0;
         if (active) entries[entry_count++] = j;
       }
+      note_entries(i, entries, entry_count);
       StateVector known_gradient;
       for (int l = 0; l < n; ++l) known_gradient(l) = known_slopes[l](i);
       const StateVector cross_weights =
@@ -421,30 +422,52 @@ class ParameterIdentifier {
   // prior is noise, and is shrunk by λ/(λ + 1) (0 for λ ≤ 0). With G = Ĩ₊ + I that is
   //     w = Ĩ₊ G⁻² r = G⁻¹r − G⁻²r,   r = S(moment − I ϑ₀),
   // two solves with one Cholesky factor; the eigendecomposition is needed only to clip a Ĩ that
-  // is not positive definite.
+  // is not positive definite. Ĩ is block diagonal (regroup), so the probe of its definiteness
+  // and G's factor are taken block by block.
   void solve(bool update_covariance) {
     const ParameterVector& scale = options_.prior_sd;
-    ParameterMatrix whitened = scale.asDiagonal() * information_ * scale.asDiagonal();
     const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
-    ParameterMatrix definiteness_probe = whitened;
-    for (int j = 0; j < m; ++j)
-      if (!(scale(j) > 0.0)) definiteness_probe(j, j) = 1.0;  // a fixed parameter's empty row
-    ParameterMatrix system = whitened;
-    system.diagonal().array() += 1.0;
-    SmallCholesky<m> probe, factor;  // factored together: G's factor is the one used if Ĩ > 0
-    SmallCholesky<m>::compute_pair(probe, definiteness_probe, factor, system);
-    if (!probe.ok()) {
-      const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(whitened);
-      whitened = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
-                 eigen.eigenvectors().transpose();
-      system = whitened;
-      system.diagonal().array() += 1.0;
-      factor.compute(system);
+    if (grouping_stale_) regroup();
+    // Ĩ's blocks in the grouped order (the dense path's products, entry by entry), probed and
+    // factored as G's blocks together.
+    ParameterMatrix probe_matrix, system;
+    const auto& blocks = grouping_.blocks;
+    for (int a = 0; a < m; ++a) {
+      const int row = grouping_.order[a];
+      for (int b = blocks.begin[a]; b <= a; ++b) {
+        const int column = grouping_.order[b];
+        const double entry = scale(row) * information_(row, column) * scale(column);
+        probe_matrix(a, b) = entry;
+        system(a, b) = entry;
+      }
+      if (!(scale(row) > 0.0)) probe_matrix(a, a) = 1.0;  // a fixed parameter's empty row
+      system(a, a) += 1.0;
     }
-    if (!factor.ok()) return;
-    ParameterVector once = pull, twice;
-    factor.solve_in_place(once);
-    twice = factor.solve(once);
+    SmallCholesky<m> probe, factor;
+    SmallCholesky<m>::compute_pair(probe, probe_matrix, factor, system, blocks);
+    ParameterVector once, twice;
+    if (probe.ok()) {
+      if (!factor.ok()) return;
+      for (int a = 0; a < m; ++a) once(a) = pull(grouping_.order[a]);
+      factor.solve_in_place(once);
+      const ParameterVector grouped_twice = factor.solve(once);
+      const ParameterVector grouped_once = once;
+      for (int a = 0; a < m; ++a) {
+        once(grouping_.order[a]) = grouped_once(a);
+        twice(grouping_.order[a]) = grouped_twice(a);
+      }
+      if (update_covariance) factor.compute(whitened_system());  // G⁻¹ below, in ϑ's order
+    } else {
+      // Ĩ is not positive definite: its negative eigenvalues are clipped to 0.
+      const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(whitened_information());
+      ParameterMatrix clipped = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
+                                eigen.eigenvectors().transpose();
+      clipped.diagonal().array() += 1.0;
+      if (!factor.compute(clipped)) return;
+      once = pull;
+      factor.solve_in_place(once);
+      twice = factor.solve(once);
+    }
     const ParameterVector solution = initial_ + scale.cwiseProduct(once - twice);
     if (!solution.allFinite()) return;
     estimate_ = solution;
@@ -462,6 +485,59 @@ class ParameterIdentifier {
     const ParameterMatrix whitened_covariance = inverse * meat * inverse;
     covariance_ = scale.asDiagonal() * whitened_covariance * scale.asDiagonal();
     covariance_ = 0.5 * (covariance_ + covariance_.transpose()).eval();
+  }
+
+  // Ĩ = S I S, and G = Ĩ + I, in ϑ's order.
+  ParameterMatrix whitened_information() const {
+    const ParameterVector& scale = options_.prior_sd;
+    return scale.asDiagonal() * information_ * scale.asDiagonal();
+  }
+  ParameterMatrix whitened_system() const {
+    ParameterMatrix g = whitened_information();
+    g.diagonal().array() += 1.0;
+    return g;
+  }
+
+  // Records which of ϑ's entries step i's regression involved at this sample.
+  void note_entries(int i, const std::array<int, m>& entries, int count) {
+    for (int a = 0; a < count; ++a) {
+      if (step_entries_[i][entries[a]]) continue;
+      step_entries_[i][entries[a]] = true;
+      grouping_stale_ = true;
+    }
+  }
+
+  // The groups of ϑ's entries that some step's regression has coupled (connected through the
+  // steps), each in ascending order, one after the other: the information matrix is block
+  // diagonal in that order (an entry no step has involved is a group of its own).
+  void regroup() {
+    std::array<int, m> group;
+    for (int j = 0; j < m; ++j) group[j] = j;
+    bool merged = true;
+    while (merged) {  // label each entry with the smallest entry it is connected to
+      merged = false;
+      for (int i = 0; i < n; ++i) {
+        int lowest = m;
+        for (int j = 0; j < m; ++j)
+          if (step_entries_[i][j]) lowest = std::min(lowest, group[j]);
+        for (int j = 0; j < m; ++j)
+          if (step_entries_[i][j] && group[j] != lowest) {
+            group[j] = lowest;
+            merged = true;
+          }
+      }
+    }
+    int next = 0;
+    for (int label = 0; label < m; ++label) {
+      const int begin = next;
+      for (int j = 0; j < m; ++j)
+        if (group[j] == label) grouping_.order[next++] = j;
+      for (int a = begin; a < next; ++a) {
+        grouping_.blocks.begin[a] = begin;
+        grouping_.blocks.end[a] = next;
+      }
+    }
+    grouping_stale_ = false;
   }
 
   // Time for the filters' impulse response to fall below 1 % of its peak: e^{−λt} = 0.01 for
@@ -571,6 +647,13 @@ class ParameterIdentifier {
   Eigen::Matrix<double, m, m * m> moment_information_ = Eigen::Matrix<double, m, m * m>::Zero();  // Σ_b a_b vec(B_b)ᵀ
   Eigen::Matrix<double, m * m, m * m> information_information_ =
       Eigen::Matrix<double, m * m, m * m>::Zero();  // Σ_b vec(B_b) vec(B_b)ᵀ
+  // The normal equations' block structure (see regroup): which entries each step involved.
+  std::array<std::array<bool, m>, n> step_entries_{};
+  struct Grouping {
+    std::array<int, m> order{};  // ϑ's entries, group by group
+    typename SmallCholesky<m>::Blocks blocks = SmallCholesky<m>::Blocks::whole();
+  } grouping_;
+  bool grouping_stale_ = true;
   long block_samples_ = 0;
   long blocks_ = 0;  // blocks ended
   long excluded_samples_ = 0;
