@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include <Eigen/LU>
 
@@ -44,6 +45,7 @@ Filter::Options position_only(double quantum = 0.0) {
   options.initial_sd << 1.0, 1.0;
   options.measured = {true, false};
   options.quantum << quantum, 0.0;
+  options.max_substep_s = 5e-5;
   return options;
 }
 
@@ -191,6 +193,40 @@ TEST(KalmanFilterOnASubset, RefusesAMissingSigmaOnlyWhereAStateIsMeasured) {
   EXPECT_THROW(Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()), std::invalid_argument);
   Filter filter(DoubleIntegrator{}, position_only(), Eigen::Vector2d::Zero());
   EXPECT_THROW(filter.correct(Eigen::Vector2d(std::nan(""), 0.0)), std::invalid_argument);
+  // The RK4 step has no default: what is short depends on the plant.
+  options = position_only();
+  options.max_substep_s = std::nan("");
+  EXPECT_THROW(
+      try { Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()); } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("max_substep_s"), std::string::npos) << e.what();
+        throw;
+      },
+      std::invalid_argument);
+}
+
+// A prediction that leaves the filter's box is the model saying that no state can follow the
+// command: divergence, reported whatever the RK4 step (a single step may never evaluate the model
+// where it leaves its domain). A correction that crosses the box is clamped instead.
+TEST(KalmanFilterOnASubset, APredictionLeavingItsBoxIsReportedAsDivergence) {
+  Filter::Options options = position_only();
+  options.lower << -1.0, -std::numeric_limits<double>::infinity();
+  options.upper << 1.0, std::numeric_limits<double>::infinity();
+  backstep::StrictFeedbackParameters<DoubleIntegrator> parameters;
+  parameters.theta.setZero();
+  for (double max_substep_s : {1e-3, 1.0}) {
+    options.max_substep_s = max_substep_s;
+    Filter filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero());
+    EXPECT_NO_THROW(filter.predict(10.0, 0.1, parameters));  // x = u h²/2 = 0.05
+    try {
+      filter.predict(1e3, 0.1, parameters);  // x reaches about 5
+      ADD_FAILURE() << "no divergence reported";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("diverged"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("state 1"), std::string::npos) << e.what();
+    }
+  }
+  Filter filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero());
+  EXPECT_EQ(filter.correct(Eigen::Vector2d(50.0, 0.0))(0), 1.0);
 }
 
 TEST(MeasurementModelOnASubset, ReadsNothingWhereThereIsNoSensorAndKeepsTheOtherChannelsNoise) {

@@ -65,6 +65,9 @@ sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario&
   options.measured = s.sampling.sensors;
   options.quantum = sensor_quanta(s, model);
   for (int i = 0; i < 5; ++i) options.process_noise_intensity(i) = s.robust.process_noise[i];
+  // One RK4 step per sample up to 200 µs: its error stays below 1 % of the filter's own σ at
+  // 1–5 kHz (docs/sampled-data.md).
+  options.max_substep_s = 2e-4;
   // The model's β is real below P_s: keep the pressure estimate within ±95 % of the nominal P_s.
   ehss::PhysicalState pressure = ehss::PhysicalState::Zero();
   pressure(2) = kDivergedLoadPressureFraction * model.nominal().supply_pressure_pa;

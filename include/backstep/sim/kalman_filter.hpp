@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -43,16 +44,19 @@ class StrictFeedbackKalmanFilter {
     Vector quantum = Vector::Zero();
     /// σ of the initial estimate.
     Vector initial_sd = Vector::Constant(std::nan(""));
-    /// Longest RK4 step of the prediction (s).
-    double max_substep_s = 5e-5;
+    /// Longest RK4 step of the prediction (s): short enough for the integration error to be
+    /// small next to the filter's own σ (docs/sampled-data.md measures it for the EHSS); no
+    /// default, since what is short depends on the plant's fastest mode.
+    double max_substep_s = std::nan("");
     /// The estimate is kept in this box (the model's physical range, e.g. a pressure below the
-    /// supply's, where a noisy correction could otherwise leave the model's domain).
+    /// supply's, where a noisy correction could otherwise leave the model's domain): a correction
+    /// is clamped into it, a prediction that leaves it is reported as divergence (predict).
     Vector lower = Vector::Constant(-std::numeric_limits<double>::infinity());
     Vector upper = Vector::Constant(std::numeric_limits<double>::infinity());
   };
 
   /// Throws std::invalid_argument naming the first option that is not set, negative or not
-  /// finite (a measured state's σ must be positive).
+  /// finite (a measured state's σ and max_substep_s must be positive).
   StrictFeedbackKalmanFilter(Plant plant, const Options& options, const Vector& x0)
       : plant_(std::move(plant)), options_(options), x_(x0) {
     const std::string where = "StrictFeedbackKalmanFilter: Options::";
@@ -96,7 +100,9 @@ class StrictFeedbackKalmanFilter {
 
   /// Propagates the estimate and its covariance over h with the held command u.
   /// Throws std::runtime_error ("diverged: ...") when the model, driven by u, leaves its domain
-  /// within the period: a command no state of the model can follow.
+  /// or its box (Options::lower, upper) within the period: a command no state of the model can
+  /// follow. (Whether the flow's few evaluations happen to meet the domain's edge depends on the
+  /// step; the box is checked at the period's end whatever the step.)
   void predict(double u, double h, const Parameters& parameters) {
     Matrix transition;
     try {
@@ -105,11 +111,18 @@ class StrictFeedbackKalmanFilter {
       throw std::runtime_error(std::string("diverged: driven by the command u = ") + std::to_string(u) +
                                ", the filter's model left its domain within one sample (" + error.what() + ")");
     }
-    x_ = x_.cwiseMax(options_.lower).cwiseMin(options_.upper);
     covariance_ = transition * covariance_ * transition.transpose();
     covariance_.diagonal() += h * options_.process_noise_intensity;
     if (!x_.allFinite() || !covariance_.allFinite())
       throw std::runtime_error("StrictFeedbackKalmanFilter: the prediction became non-finite");
+    for (int i = 0; i < n; ++i) {
+      if (x_(i) >= options_.lower(i) && x_(i) <= options_.upper(i)) continue;
+      std::ostringstream what;
+      what << "diverged: driven by the command u = " << u << ", the filter's model left its range within one "
+           << "sample (state " << i + 1 << " reached " << x_(i) << " in the model's units, outside [" << options_.lower(i) << ", "
+           << options_.upper(i) << "])";
+      throw std::runtime_error(what.str());
+    }
   }
 
   const Vector& estimate() const { return x_; }
