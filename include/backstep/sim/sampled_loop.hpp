@@ -16,12 +16,12 @@
 #include <cmath>
 #include <exception>
 #include <limits>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include <Eigen/Core>
@@ -91,49 +91,46 @@ class PiecewiseIntegrator {
   using Vector = Eigen::Matrix<double, N, 1>;
 
   PiecewiseIntegrator(Field field, const Vector& x0, const SampledDataOptions& options, const CvodeOptions& cvode)
-      : period_(options.sample_period_s) {
-    if (options.integrator == PieceIntegrator::cvode) {
-      CvodeOptions pieces = cvode;
-      pieces.stop_time = period_;
-      cvode_.emplace(std::move(field), 0.0, x0, pieces);
-    } else {
-      ArkodeOptions pieces = piece_arkode_options(options, cvode);
-      pieces.stop_time = period_;
-      arkode_.emplace(std::move(field), 0.0, x0, pieces);
-    }
-  }
+      : period_(options.sample_period_s), integrator_(make_integrator(std::move(field), x0, options, cvode)) {}
 
   /// Piece k begins, its command held: restarts from x at t_k (k > 0) and stops at t_{k+1}.
   void begin_piece(long k, const Vector& x) {
-    visit([&](auto& integrator) {
-      if (k > 0) integrator.restart(sample_time(k), x);
-      integrator.set_stop_time(sample_time(k + 1));
-    });
+    std::visit(
+        [&](auto& integrator) {
+          if (k > 0) integrator.restart(sample_time(k), x);
+          integrator.set_stop_time(sample_time(k + 1));
+        },
+        integrator_);
   }
   /// Integrates to t (within the current piece) into x.
   void advance_to(double t, Vector& x) {
-    visit([&](auto& integrator) { integrator.advance_to(t, x); });
+    std::visit([&](auto& integrator) { integrator.advance_to(t, x); }, integrator_);
   }
   IntegratorStatistics statistics() const {
-    return cvode_ ? cvode_->statistics() : arkode_->statistics();
+    return std::visit([](const auto& integrator) { return integrator.statistics(); }, integrator_);
   }
   double sample_time(long k) const { return static_cast<double>(k) * period_; }
 
  private:
   using Cvode = CvodeIntegrator<N, Field>;
   using Arkode = ArkodeIntegrator<N, Field>;
-  template <class F>
-  void visit(F&& f) {
-    if (cvode_) {
-      f(*cvode_);
-    } else {
-      f(*arkode_);
+  using Integrator = std::variant<Cvode, Arkode>;
+
+  // Built in place (neither integrator moves: SUNDIALS holds a pointer to it).
+  static Integrator make_integrator(Field field, const Vector& x0, const SampledDataOptions& options,
+                                    const CvodeOptions& cvode) {
+    if (options.integrator == PieceIntegrator::cvode) {
+      CvodeOptions pieces = cvode;
+      pieces.stop_time = options.sample_period_s;
+      return Integrator(std::in_place_type<Cvode>, std::move(field), 0.0, x0, pieces);
     }
+    ArkodeOptions pieces = piece_arkode_options(options, cvode);
+    pieces.stop_time = options.sample_period_s;
+    return Integrator(std::in_place_type<Arkode>, std::move(field), 0.0, x0, pieces);
   }
 
   double period_;
-  std::optional<Cvode> cvode_;  // exactly one of the two is engaged
-  std::optional<Arkode> arkode_;
+  Integrator integrator_;
 };
 
 namespace detail {
