@@ -391,9 +391,10 @@ struct NoisyChainRun {
   ChainIdentifier::ParameterVector estimate, sd;
 };
 // `unit`: the factor by which the plant's θ1 is expressed (RescaledChain::kScale for it); the
-// identifier's options and start are the chain's, in those units.
+// identifier's options and start are the chain's, in those units. `noise`: a factor on the
+// sensors' σ (the noise added and the σ the identifier is told).
 template <class Plant = TwoMassChain>
-NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate, double unit = 1.0) {
+NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate, double unit = 1.0, double noise = 1.0) {
   using Identifier = backstep::ParameterIdentifier<Plant>;
   backstep::StrictFeedbackParameters<Plant> start, truth;
   truth.theta = chain_truth().theta;
@@ -410,7 +411,7 @@ NoisyChainRun identify_noisy_chain(std::uint64_t seed, bool compensate, double u
   options.upper = chain.upper;
   options.measured = chain.measured;
   for (auto* v : {&options.prior_sd, &options.lower, &options.upper}) (*v)(0) *= unit;
-  const Eigen::Vector4d sigma(1e-3, 0.0, 0.15, 0.0);
+  const Eigen::Vector4d sigma = noise * Eigen::Vector4d(1e-3, 0.0, 0.15, 0.0);
   options.equation_sd.setConstant(1.0);
   if (compensate) options.sensor_sd = sigma;
   Identifier identifier(Plant{}, options, start);
@@ -475,6 +476,33 @@ TEST(BiasCompensation, EstimatesDoNotDependOnTheParametersUnits) {
     EXPECT_LT(((rescaled.sd.cwiseQuotient(unit) - base.sd).cwiseQuotient(base.sd)).cwiseAbs().maxCoeff(), 1e-7)
         << rescaled.sd.transpose() << "\n" << base.sd.transpose();
   }
+}
+
+// The chain with θ1 in both force equations: its regressor x0 enters step 3 too, so the normal
+// equations no longer split into one block per step (the identifier must find the one group).
+struct CoupledChain : TwoMassChain {
+  template <class S>
+  std::array<S, p> phi(int i, const std::array<S, n>& x) const {
+    std::array<S, p> out = TwoMassChain::phi(i, x);
+    if (i == 3) out[0] = 0.5 * x[0];
+    return out;
+  }
+};
+
+// Exact data through the compensated solve (sensor σ 1e-9 of the chain's, so that the noise
+// terms vanish): the estimates converge to the truth whether the groups of ϑ split by step or
+// not. After 60 s both are within 4e-3 (the prior's shrink and the filters' O(h²)); a solve that
+// ignores one step's couplings (tried) is 20 % and 150 % off.
+TEST(BiasCompensation, ConvergesOnExactDataWhetherOrNotTheStepsShareParameters) {
+  ChainIdentifier::ParameterVector truth;
+  truth << chain_truth().theta, chain_truth().b;
+  const auto relative_error = [&](const NoisyChainRun& run) {
+    return ((run.estimate - truth).cwiseQuotient(truth)).cwiseAbs().maxCoeff();
+  };
+  const NoisyChainRun split = identify_noisy_chain<TwoMassChain>(1, true, 1.0, 1e-9);
+  const NoisyChainRun coupled = identify_noisy_chain<CoupledChain>(1, true, 1.0, 1e-9);
+  EXPECT_LT(relative_error(split), 1e-2) << split.estimate.transpose();
+  EXPECT_LT(relative_error(coupled), 1e-2) << coupled.estimate.transpose();
 }
 
 TEST(BiasCompensation, NeedsConstantParameters) {
