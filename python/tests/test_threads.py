@@ -35,11 +35,24 @@ def test_python_code_runs_while_a_simulation_runs_in_another_thread():
 def interrupted_run_seconds(send_sigint):
     """Wall time of a minute-long simulation that send_sigint interrupts after 0.3 s, which
     must raise KeyboardInterrupt."""
-    timer = threading.Timer(0.3, send_sigint)
+    fired = []
+
+    def send():
+        fired.append(time.perf_counter() - started)
+        send_sigint()
+
+    timer = threading.Timer(0.3, send)
+    handler = signal.getsignal(signal.SIGINT)
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     started = time.perf_counter()
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
+    try:
         ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
+    except KeyboardInterrupt:
+        pass
+    else:  # what a failure needs to be understood (it has been seen only on a loaded machine)
+        pytest.fail(f"the run ended after {time.perf_counter() - started:.1f} s without KeyboardInterrupt; "
+                    f"the timer fired at {fired} s; SIGINT handler {handler!r}; blocked signals {sorted(blocked)}")
     timer.join()
     return time.perf_counter() - started
 
