@@ -41,19 +41,25 @@ def interrupted_run_seconds(send_sigint):
         fired.append(time.perf_counter() - started)
         send_sigint()
 
+    # What Ctrl-C does in an interactive process. A process started in the background by a
+    # non-interactive shell (`cmd &`, nohup) inherits SIGINT ignored, and Python then installs
+    # no handler of its own: Ctrl-C is meant to do nothing there.
+    previous_handler = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, send)
-    handler = signal.getsignal(signal.SIGINT)
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     started = time.perf_counter()
-    timer.start()
     try:
-        ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
-    except KeyboardInterrupt:
-        pass
-    else:  # what a failure needs to be understood (it has been seen only on a loaded machine)
-        pytest.fail(f"the run ended after {time.perf_counter() - started:.1f} s without KeyboardInterrupt; "
-                    f"the timer fired at {fired} s; SIGINT handler {handler!r}; blocked signals {sorted(blocked)}")
-    timer.join()
+        timer.start()
+        try:
+            ehss.simulate(case="sine", duration=1000.0, output_step=0.01)
+        except KeyboardInterrupt:
+            pass
+        else:
+            blocked = sorted(signal.pthread_sigmask(signal.SIG_BLOCK, []))
+            pytest.fail(f"the run ended after {time.perf_counter() - started:.1f} s without KeyboardInterrupt; "
+                        f"the timer fired at {fired} s; signals blocked in the main thread: {blocked}")
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, previous_handler)
     return time.perf_counter() - started
 
 

@@ -119,8 +119,8 @@ class StrictFeedbackKalmanFilter {
       if (x_(i) >= options_.lower(i) && x_(i) <= options_.upper(i)) continue;
       std::ostringstream what;
       what << "diverged: driven by the command u = " << u << ", the filter's model left its range within one "
-           << "sample (state " << i + 1 << " reached " << x_(i) << " in the model's units, outside [" << options_.lower(i) << ", "
-           << options_.upper(i) << "])";
+           << "sample (state " << i + 1 << " reached " << x_(i) << " in the model's units, outside ["
+           << options_.lower(i) << ", " << options_.upper(i) << "])";
       throw std::runtime_error(what.str());
     }
   }
