@@ -196,12 +196,13 @@ TEST(KalmanFilterOnASubset, RefusesAMissingSigmaOnlyWhereAStateIsMeasured) {
   // The RK4 step has no default: what is short depends on the plant.
   options = position_only();
   options.max_substep_s = std::nan("");
-  EXPECT_THROW(
-      try { Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()); } catch (const std::invalid_argument& e) {
-        EXPECT_NE(std::string(e.what()).find("max_substep_s"), std::string::npos) << e.what();
-        throw;
-      },
-      std::invalid_argument);
+  std::string refusal = "accepted";
+  try {
+    Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero());
+  } catch (const std::invalid_argument& e) {
+    refusal = e.what();
+  }
+  EXPECT_NE(refusal.find("max_substep_s"), std::string::npos) << refusal;
 }
 
 // A prediction that leaves the filter's box is the model saying that no state can follow the

@@ -448,10 +448,10 @@ class ParameterIdentifier {
     ParameterVector once, twice;
     if (probe.ok()) {
       if (!factor.ok()) return;
-      for (int a = 0; a < m; ++a) once(a) = pull(grouping_.order[a]);
-      factor.solve_in_place(once);
-      const ParameterVector grouped_twice = factor.solve(once);
-      const ParameterVector grouped_once = once;
+      ParameterVector grouped_once;
+      for (int a = 0; a < m; ++a) grouped_once(a) = pull(grouping_.order[a]);
+      factor.solve_in_place(grouped_once);
+      const ParameterVector grouped_twice = factor.solve(grouped_once);
       for (int a = 0; a < m; ++a) {
         once(grouping_.order[a]) = grouped_once(a);
         twice(grouping_.order[a]) = grouped_twice(a);

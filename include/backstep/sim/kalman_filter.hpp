@@ -108,8 +108,7 @@ class StrictFeedbackKalmanFilter {
     try {
       transition = flow(u, h, parameters);
     } catch (const std::domain_error& error) {
-      throw std::runtime_error(std::string("diverged: driven by the command u = ") + std::to_string(u) +
-                               ", the filter's model left its domain within one sample (" + error.what() + ")");
+      throw divergence(u, std::string("its domain within one sample (") + error.what() + ")");
     }
     covariance_ = transition * covariance_ * transition.transpose();
     covariance_.diagonal() += h * options_.process_noise_intensity;
@@ -117,11 +116,10 @@ class StrictFeedbackKalmanFilter {
       throw std::runtime_error("StrictFeedbackKalmanFilter: the prediction became non-finite");
     for (int i = 0; i < n; ++i) {
       if (x_(i) >= options_.lower(i) && x_(i) <= options_.upper(i)) continue;
-      std::ostringstream what;
-      what << "diverged: driven by the command u = " << u << ", the filter's model left its range within one "
-           << "sample (state " << i + 1 << " reached " << x_(i) << " in the model's units, outside ["
-           << options_.lower(i) << ", " << options_.upper(i) << "])";
-      throw std::runtime_error(what.str());
+      std::ostringstream where;
+      where << "its range within one sample (state " << i + 1 << " reached " << x_(i)
+            << " in the model's units, outside [" << options_.lower(i) << ", " << options_.upper(i) << "])";
+      throw divergence(u, where.str());
     }
   }
 
@@ -175,8 +173,14 @@ class StrictFeedbackKalmanFilter {
     return power(taylor, steps);
   }
 
-  // a^k (k ≥ 1) by repeated squaring: ⌊log₂ k⌋ + (ones in k) − 1 products (2 for the usual
-  // 4 substeps).
+  // The divergence predict() reports: the command u and where the model went.
+  static std::runtime_error divergence(double u, const std::string& left) {
+    return std::runtime_error("diverged: driven by the command u = " + std::to_string(u) +
+                              ", the filter's model left " + left);
+  }
+
+  // a^k (k ≥ 1) by repeated squaring: ⌊log₂ k⌋ + (ones in k) − 1 products (none for one
+  // substep, 2 for four).
   static Matrix power(Matrix a, int k) {
     for (; (k & 1) == 0; k >>= 1) a = a.lazyProduct(a).eval();
     Matrix out = a;
