@@ -1,12 +1,19 @@
 // The study's run list, its reproducible robustness draws and its summary table.
 #include "backstep/scenarios/ehss_study.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 
 #include <gtest/gtest.h>
+
+#include "backstep/scenarios/ehss_simulation.hpp"
+#include "backstep/sim/trace.hpp"
 
 namespace backstep::scenarios {
 using namespace backstep::sim;
@@ -129,6 +136,35 @@ TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
         EXPECT_EQ(continuous.scenario.plant_parameters.mass_kg, sampled.scenario.plant_parameters.mass_kg);
       }
   }
+}
+
+// Draw 99 of the rig study's plants, the 2 kHz step: the compensated information along b2 is
+// negative for its first 70 samples (the P_L sensor's noise subtracted exceeds what the step's
+// start holds) while the data's pull accumulates noise. A shrink that ignored the pull's own
+// noise variance let b̂2 jump from 1.0 to 2.4 (true 1.15) as that information crossed zero, and
+// the step's max |e| reached 1.2e-2 m; weighed by its noise the pull moves b̂2 little.
+TEST(EhssRigStudy, NoiseInTheDatasPullDoesNotSwingTheEstimatesAsTheirInformationTurnsPositive) {
+  const auto runs = rig_study_runs(100, 20261213, 0.2);
+  const auto found = std::find_if(runs.begin(), runs.end(), [](const StudyRun& r) {
+    return r.draw == 99 && r.controller == "adaptive" && r.scenario.sampling.sample_rate_hz == 2000.0 &&
+           r.scenario.reference_case == EhssCase::step && r.scenario.estimates == EhssEstimates::identified &&
+           r.scenario.gamma != 0.0;
+  });
+  ASSERT_NE(found, runs.end());
+  MemoryTrace trace;
+  const EhssRunResult r = run_ehss_simulation(found->scenario, trace);
+  ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
+  double truth = 0.0;
+  for (const EhssEstimateSummary& e : r.estimates)
+    if (e.name == "b2") truth = e.truth;
+  ASSERT_GT(truth, 0.0);
+  const std::size_t t = trace.column("t"), b2 = trace.column("b2_hat");
+  double farthest = 0.0;  // over the first 0.2 s, relative to the truth
+  for (const auto& row : trace.rows())
+    if (row[t] <= 0.2) farthest = std::max(farthest, std::abs(row[b2] / truth - 1.0));
+  std::printf("b2: farthest %.3f of its truth, max|e| %.3g m\n", farthest, r.max_abs_error_m);
+  EXPECT_LT(farthest, 0.6) << "b̂2 swung by " << farthest << " of its true value " << truth;
+  EXPECT_LT(r.max_abs_error_m, 3e-3);
 }
 
 }  // namespace

@@ -69,34 +69,6 @@ TEST(SmallCholesky, RefusesAMatrixThatIsNotPositiveDefinite) {
   EXPECT_EQ(small.solve(Eigen::Vector3d(1, 4, 1)), Eigen::Vector3d(1, 1, 1));
 }
 
-// The interleaved pair is an optimization only: each factor is bit for bit the one compute()
-// makes, and a matrix that fails does not stop the other's factor.
-TEST(SmallCholesky, ThePairFactorsEachAsComputeDoes) {
-  std::mt19937_64 rng(20261225);
-  std::normal_distribution<double> normal;
-  Eigen::Matrix<double, 9, 1> v;
-  for (int i = 0; i < 9; ++i) v(i) = normal(rng);
-  const Eigen::Matrix<double, 9, 9> g = random_spd<9>(rng, 1e4);
-  const Eigen::Matrix<double, 9, 9> h = random_spd<9>(rng, 1e2);
-  backstep::SmallCholesky<9> alone_g, alone_h, paired_g, paired_h;
-  ASSERT_TRUE(alone_g.compute(g));
-  ASSERT_TRUE(alone_h.compute(h));
-  backstep::SmallCholesky<9>::compute_pair(paired_g, g, paired_h, h);
-  ASSERT_TRUE(paired_g.ok() && paired_h.ok());
-  EXPECT_EQ(paired_g.solve(v), alone_g.solve(v));
-  EXPECT_EQ(paired_h.solve(v), alone_h.solve(v));
-
-  Eigen::Matrix<double, 9, 9> indefinite = g;
-  indefinite(4, 4) = -1.0;  // fails at column 4
-  backstep::SmallCholesky<9>::compute_pair(paired_g, indefinite, paired_h, h);
-  EXPECT_FALSE(paired_g.ok());
-  ASSERT_TRUE(paired_h.ok());
-  EXPECT_EQ(paired_h.solve(v), alone_h.solve(v));
-  backstep::SmallCholesky<9>::compute_pair(paired_h, h, paired_g, indefinite);
-  EXPECT_TRUE(paired_h.ok());
-  EXPECT_FALSE(paired_g.ok());
-}
-
 // A block-diagonal matrix factored by its blocks: the factor's blocks and the solves are the
 // dense loops' own, bit for bit (the terms skipped are products with exact zeros), the entries
 // outside the blocks are never read, and a block that is not positive definite fails the
@@ -126,13 +98,6 @@ TEST(SmallCholesky, FactorsABlockDiagonalMatrixBlockByBlockAsTheDenseLoopsDo) {
   ASSERT_TRUE(by_blocks.compute(outside_unread, blocks));
   EXPECT_EQ(by_blocks.solve(v), dense.solve(v));
   EXPECT_EQ(by_blocks.inverse(), dense.inverse());
-
-  backstep::SmallCholesky<9> probe, factor;
-  Eigen::Matrix<double, 9, 9> shifted = outside_unread;
-  shifted.diagonal().array() += 1.0;
-  backstep::SmallCholesky<9>::compute_pair(probe, outside_unread, factor, shifted, blocks);
-  ASSERT_TRUE(probe.ok() && factor.ok());
-  EXPECT_EQ(probe.solve(v), dense.solve(v));
 
   Eigen::Matrix<double, 9, 9> indefinite = outside_unread;
   indefinite(3, 3) = -1.0;  // the middle block

@@ -54,7 +54,6 @@
 #include <vector>
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 
 #include "backstep/argument_checks.hpp"
 #include "backstep/projection.hpp"
@@ -357,6 +356,16 @@ class ParameterIdentifier {
           options_.filter_rate * (noise_b.col(i) - noise_a.col(i)) - noise_a * known_gradient;
       const double weight = 1.0 / (options_.equation_sd(i) * options_.equation_sd(i));
       const double y = regression_.y(i);
+      // The residual's long-run variance from the sensors: its gradient in x̂ times each
+      // measured sensor's σ² (a filter of DC gain 1; a reconstructed state's noise is high-passed).
+      double residual_variance = 0.0;
+      for (int l = 0; l < n; ++l) {
+        if (!options_.measured[l] || !(options_.sensor_sd(l) > 0.0)) continue;
+        double gradient = known_slopes[l](i);
+        for (int c = 0; c < entry_count; ++c) gradient += slopes[l](entries[c], i) * estimate_(entries[c]);
+        residual_variance += gradient * gradient * options_.sensor_sd(l) * options_.sensor_sd(l);
+      }
+      const double score_weight = weight * (1.0 + weight * residual_variance);
       // (J A)(j, ·) on the active states, then J A Jᵀ and J c on the active entries.
       double jacobian_noise[m][n];
       for (int a = 0; a < entry_count; ++a)
@@ -376,6 +385,7 @@ class ParameterIdentifier {
           double noise = 0.0;
           for (int c = 0; c < state_count; ++c) noise += jacobian_noise[a][c] * slopes[states[c]](column, i);
           information_here(row, column) += weight * (psi(row) * psi(column) - noise);
+          score_noise_(row, column) += score_weight * psi(row) * psi(column) + weight * noise;
         }
       }
     }
@@ -416,86 +426,71 @@ class ParameterIdentifier {
   // ϑ̂ from the normal equations with the prior, in coordinates whitened by it: with
   // S = diag(prior_sd) and w = S⁻¹(ϑ − ϑ₀) the prior is N(0, I) in every direction, so what
   // counts as "little information" does not depend on ϑ's units (a parameter with prior σ 0 has
-  // S_jj = 0 and stays at its initial value). The compensated information Ĩ = S I S is an
-  // estimate: along an eigendirection where its λ is small next to the prior's unit precision
-  // (or negative: the noise subtracted exceeds what the data hold) the data's pull away from the
-  // prior is noise, and is shrunk by λ/(λ + 1) (0 for λ ≤ 0). With G = Ĩ₊ + I that is
-  //     w = Ĩ₊ G⁻² r = G⁻¹r − G⁻²r,   r = S(moment − I ϑ₀),
-  // two solves with one Cholesky factor; the eigendecomposition is needed only to clip a Ĩ that
-  // is not positive definite. Ĩ is block diagonal (regroup), so the probe of its definiteness
-  // and G's factor are taken block by block.
+  // S_jj = 0 and stays at its initial value). The whitened pull of the data, r = S(moment − I ϑ₀),
+  // is an observation r = Ĩ w + ε of w, with Ĩ = S I S the compensated information and ε the
+  // score's noise, of variance M̂ = S M S (M from the sensors' σ, score_noise_). Its posterior
+  // mean is
+  //     w = (Ĩ M̂⁻¹ Ĩ + I)⁻¹ Ĩ M̂⁻¹ r = Ĩ (Ĩ² + M̂)⁻¹ r,
+  // one Cholesky factor of Ĩ² + M̂, positive definite whatever the sign of Ĩ's eigenvalues (the
+  // noise subtracted can exceed what weak data hold). Along a direction the data barely inform,
+  // w = λ r/(λ² + m): continuous through λ = 0, and small while the pull is mostly noise. Ĩ is
+  // block diagonal (regroup), and so are Ĩ² + M̂ and its factor.
   void solve(bool update_covariance) {
     const ParameterVector& scale = options_.prior_sd;
     const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
     if (grouping_stale_) regroup();
-    // Ĩ's blocks in the grouped order (the dense path's products, entry by entry), probed and
-    // factored as G's blocks together.
-    ParameterMatrix probe_matrix, system;
+    const auto& order = grouping_.order;
     const auto& blocks = grouping_.blocks;
+    ParameterMatrix whitened = ParameterMatrix::Zero();  // Ĩ in the grouped order
+    for (int a = 0; a < m; ++a)
+      for (int b = blocks.begin[a]; b < blocks.end[a]; ++b)
+        whitened(a, b) = scale(order[a]) * information_(order[a], order[b]) * scale(order[b]);
+    ParameterMatrix system;  // Ĩ² + M̂ in the grouped order: the lower triangle of its blocks
     for (int a = 0; a < m; ++a) {
-      const int row = grouping_.order[a];
       for (int b = blocks.begin[a]; b <= a; ++b) {
-        const int column = grouping_.order[b];
-        const double entry = scale(row) * information_(row, column) * scale(column);
-        probe_matrix(a, b) = entry;
+        double entry = scale(order[a]) * score_noise_(order[a], order[b]) * scale(order[b]);
+        for (int c = blocks.begin[a]; c < blocks.end[a]; ++c) entry += whitened(a, c) * whitened(c, b);
         system(a, b) = entry;
       }
-      if (!(scale(row) > 0.0)) probe_matrix(a, a) = 1.0;  // a fixed parameter's empty row
-      system(a, a) += 1.0;
+      if (!(system(a, a) > 0.0)) system(a, a) = 1.0;  // a fixed or not yet excited parameter's empty row
     }
-    SmallCholesky<m> probe, factor;
-    SmallCholesky<m>::compute_pair(probe, probe_matrix, factor, system, blocks);
-    ParameterVector once, twice;
-    if (probe.ok()) {
-      if (!factor.ok()) return;
-      ParameterVector grouped_once;
-      for (int a = 0; a < m; ++a) grouped_once(a) = pull(grouping_.order[a]);
-      factor.solve_in_place(grouped_once);
-      const ParameterVector grouped_twice = factor.solve(grouped_once);
-      for (int a = 0; a < m; ++a) {
-        once(grouping_.order[a]) = grouped_once(a);
-        twice(grouping_.order[a]) = grouped_twice(a);
-      }
-      if (update_covariance) factor.compute(whitened_system());  // G⁻¹ below, in ϑ's order
-    } else {
-      // Ĩ is not positive definite: its negative eigenvalues are clipped to 0.
-      const Eigen::SelfAdjointEigenSolver<ParameterMatrix> eigen(whitened_information());
-      ParameterMatrix clipped = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
-                                eigen.eigenvectors().transpose();
-      clipped.diagonal().array() += 1.0;
-      if (!factor.compute(clipped)) return;
-      once = pull;
-      factor.solve_in_place(once);
-      twice = factor.solve(once);
+    SmallCholesky<m> factor;
+    if (!factor.compute(system, blocks)) return;
+    ParameterVector grouped;
+    for (int a = 0; a < m; ++a) grouped(a) = pull(order[a]);
+    factor.solve_in_place(grouped);
+    ParameterVector step;  // w, in ϑ's order
+    for (int a = 0; a < m; ++a) {
+      double entry = 0.0;
+      for (int c = blocks.begin[a]; c < blocks.end[a]; ++c) entry += whitened(a, c) * grouped(c);
+      step(order[a]) = entry;
     }
-    const ParameterVector solution = initial_ + scale.cwiseProduct(once - twice);
+    const ParameterVector solution = initial_ + scale.cwiseProduct(step);
     if (!solution.allFinite()) return;
     estimate_ = solution;
     for (int j = 0; j < m; ++j) estimate_(j) = std::clamp(estimate_(j), options_.lower(j), options_.upper(j));
     if (!update_covariance) return;
-    // The scores' variance shrunk as the data were, K = Ĩ₊G⁻¹ = I − G⁻¹: a direction the data do
-    // not inform keeps the prior's σ. Σ = S G⁻¹ (K M̃ K + I) G⁻¹ S, M̃ = S M S.
+    // w − w_true = (HĨ − I) w_true + H ε with H = Ĩ(Ĩ² + M̂)⁻¹, w_true ~ N(0, I) (the prior) and ε
+    // of the scores' measured variance M̃ = S M_blocks S: Σ = S ((HĨ − I)(HĨ − I)ᵀ + H M̃ Hᵀ) S. A
+    // direction the data do not inform keeps the prior's σ.
+    ParameterMatrix gain;  // H, in ϑ's order
+    const ParameterMatrix grouped_gain = whitened * factor.inverse();
+    for (int a = 0; a < m; ++a)
+      for (int b = 0; b < m; ++b) gain(order[a], order[b]) = grouped_gain(a, b);
     const double degrees_of_freedom = static_cast<double>(blocks_) / static_cast<double>(blocks_ - 1);
-    const ParameterMatrix inverse = factor.inverse();
-    const ParameterMatrix shrink = ParameterMatrix::Identity() - inverse;
     const ParameterMatrix score_variance =
         degrees_of_freedom * scale.asDiagonal() * score_variance_at(estimate_) * scale.asDiagonal();
-    ParameterMatrix meat = shrink * score_variance * shrink;
-    meat.diagonal().array() += 1.0;
-    const ParameterMatrix whitened_covariance = inverse * meat * inverse;
+    const ParameterMatrix bias = gain * whitened_information() - ParameterMatrix::Identity();
+    const ParameterMatrix whitened_covariance =
+        bias * bias.transpose() + gain * score_variance * gain.transpose();
     covariance_ = scale.asDiagonal() * whitened_covariance * scale.asDiagonal();
     covariance_ = 0.5 * (covariance_ + covariance_.transpose()).eval();
   }
 
-  // Ĩ = S I S, and G = Ĩ + I, in ϑ's order.
+  // Ĩ = S I S, in ϑ's order.
   ParameterMatrix whitened_information() const {
     const ParameterVector& scale = options_.prior_sd;
     return scale.asDiagonal() * information_ * scale.asDiagonal();
-  }
-  ParameterMatrix whitened_system() const {
-    ParameterMatrix g = whitened_information();
-    g.diagonal().array() += 1.0;
-    return g;
   }
 
   // Records which of ϑ's entries step i's regression involved at this sample.
@@ -640,6 +635,7 @@ class ParameterIdentifier {
   bool has_last_terms_ = false;
   double noise_period_ = 0.0;
   ParameterMatrix information_ = ParameterMatrix::Zero();
+  ParameterMatrix score_noise_ = ParameterMatrix::Zero();
   ParameterVector moment_ = ParameterVector::Zero();
   ParameterVector block_moment_ = ParameterVector::Zero();
   ParameterMatrix block_information_ = ParameterMatrix::Zero();

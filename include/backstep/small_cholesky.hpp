@@ -41,18 +41,6 @@ class SmallCholesky {
     for (int j = 0; j < N && ok_; ++j) factor_column(g, j);
     return ok_;
   }
-  /// `first.compute(g, blocks)` and `second.compute(h, blocks)` (two distinct objects) with their
-  /// columns interleaved: each column waits on a square root and a division, and the two
-  /// factors' waits overlap. The factors are exactly compute()'s.
-  static void compute_pair(SmallCholesky& first, const Matrix& g, SmallCholesky& second, const Matrix& h,
-                           const Blocks& blocks = Blocks::whole()) {
-    first.blocks_ = second.blocks_ = blocks;
-    first.ok_ = second.ok_ = true;
-    for (int j = 0; j < N && (first.ok_ || second.ok_); ++j) {
-      if (first.ok_) first.factor_column(g, j);
-      if (second.ok_) second.factor_column(h, j);
-    }
-  }
   bool ok() const { return ok_; }
 
   /// v ← G⁻¹ v. Both substitutions update the entries still to come as each one is final (the
