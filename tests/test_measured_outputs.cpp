@@ -226,6 +226,16 @@ TEST(KalmanFilterOnASubset, APredictionLeavingItsBoxIsReportedAsDivergence) {
       EXPECT_NE(std::string(e.what()).find("state 1"), std::string::npos) << e.what();
     }
   }
+  options.state_names = {"position", "velocity"};
+  try {
+    Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()).predict(1e3, 0.1, parameters);
+    ADD_FAILURE() << "no divergence reported";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("(position reached"), std::string::npos) << e.what();
+  }
+  options.state_names = {"position"};
+  EXPECT_THROW(Filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero()), std::invalid_argument);
+  options.state_names.clear();
   Filter filter(DoubleIntegrator{}, options, Eigen::Vector2d::Zero());
   EXPECT_EQ(filter.correct(Eigen::Vector2d(50.0, 0.0))(0), 1.0);
 }

@@ -73,6 +73,7 @@ sim::StrictFeedbackKalmanFilter<ControllerModel> make_filter(const EhssScenario&
   pressure(2) = kDivergedLoadPressureFraction * model.nominal().supply_pressure_pa;
   options.upper(2) = std::abs(model.to_model(pressure)(2));
   options.lower(2) = -options.upper(2);
+  options.state_names = {"x_L", "v_L", "P_L", "x_v", "v_v"};
   return sim::StrictFeedbackKalmanFilter<ControllerModel>(model, options, model.to_model(ehss::PhysicalState::Zero()));
 }
 

@@ -13,6 +13,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -53,6 +54,8 @@ class StrictFeedbackKalmanFilter {
     /// is clamped into it, a prediction that leaves it is reported as divergence (predict).
     Vector lower = Vector::Constant(-std::numeric_limits<double>::infinity());
     Vector upper = Vector::Constant(std::numeric_limits<double>::infinity());
+    /// What the divergence message calls each state (empty: "state i"); all n or none.
+    std::vector<std::string> state_names;
   };
 
   /// Throws std::invalid_argument naming the first option that is not set, negative or not
@@ -69,6 +72,9 @@ class StrictFeedbackKalmanFilter {
     if (!x0.allFinite()) throw std::invalid_argument("StrictFeedbackKalmanFilter: x0 must be finite");
     if (!(options.lower.array() < options.upper.array()).all())
       throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::lower must be below upper");
+    if (!options.state_names.empty() && options.state_names.size() != static_cast<std::size_t>(n))
+      throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::state_names must name all " +
+                                  std::to_string(n) + " states, got " + std::to_string(options.state_names.size()));
     covariance_ = options.initial_sd.cwiseAbs2().asDiagonal();
     for (int i = 0; i < n; ++i)
       sensor_variance_(i) = options.measured[i] ? options.measurement_sd(i) * options.measurement_sd(i) +
@@ -117,7 +123,12 @@ class StrictFeedbackKalmanFilter {
     for (int i = 0; i < n; ++i) {
       if (x_(i) >= options_.lower(i) && x_(i) <= options_.upper(i)) continue;
       std::ostringstream where;
-      where << "its range within one sample (state " << i + 1 << " reached " << x_(i)
+      where << "its range within one sample (";
+      if (options_.state_names.empty())
+        where << "state " << i + 1;
+      else
+        where << options_.state_names[static_cast<std::size_t>(i)];
+      where << " reached " << x_(i)
             << " in the model's units, outside [" << options_.lower(i) << ", " << options_.upper(i) << "])";
       throw divergence(u, where.str());
     }
