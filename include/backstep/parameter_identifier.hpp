@@ -30,11 +30,13 @@
 //     Σ_k (ψψᵀ − Σ_ψ) ϑ = Σ_k (ψ y − c),
 // with Σ_ψ = J A Jᵀ and c = J(λ B_i − λ A_i − A Kᵀ) the noise's own covariances: A and B are the
 // stationary covariances of the filtered measurement noise (from the discrete filters' impulse
-// responses), J = ∂ψ/∂x̂ and K = ∂k/∂x̂ at the sample. Each estimate's σ is then the sandwich
-// A⁻¹ M A⁻¹ of the normal equations, with M the long-run variance of their score at the current
-// estimate (batch means over blocks of sixteen filter memories, long enough for the high-passed
-// noise in y to cancel within a block; updated at each block's end): the scatter the estimate
-// actually has, coloured noise and model errors included (docs/identification.md). The batch
+// responses), J = ∂ψ/∂x̂ and K = ∂k/∂x̂ at the sample. They are solved with the prior, each
+// direction's pull weighed by its own noise variance (from the sensors' σ too; see solve): data
+// weaker than the noise subtracted do not move the estimates. Each estimate's σ is then the
+// sandwich A⁻¹ M A⁻¹ of the normal equations, with M the long-run variance of their score at the
+// current estimate (batch means over blocks of sixteen filter memories, long enough for the
+// high-passed noise in y to cancel within a block; updated at each block's end): the scatter the
+// estimate actually has, coloured noise and model errors included (docs/identification.md). The batch
 // means of B blocks hold B − 1 degrees of freedom (the estimate zeroes their sum), so M is
 // scaled by B/(B − 1), and the prior's σ stands until kMinimumBlocks blocks have ended: from
 // one or two blocks M is near zero and the σ it gives claims a precision the data do not have.
