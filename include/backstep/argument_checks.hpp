@@ -7,6 +7,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace backstep::checks {
 
@@ -48,6 +49,18 @@ void require_positive_entries(const Vector& values, const std::string& name) {
 template <class Vector>
 void require_non_negative_entries(const Vector& values, const std::string& name) {
   for (int i = 0; i < static_cast<int>(values.size()); ++i) require_non_negative(values(i), entry(name, i));
+}
+
+/// Optional names of a system's n states, for messages: all n or none (`where` names the option).
+inline void require_all_or_no_names(const std::vector<std::string>& names, int n, const std::string& where) {
+  if (!names.empty() && names.size() != static_cast<std::size_t>(n))
+    throw std::invalid_argument(where + " must name all " + std::to_string(n) + " states, got " +
+                                std::to_string(names.size()));
+}
+
+/// State i's name, or `fallback` followed by i + 1 when there are none.
+inline std::string state_label(const std::vector<std::string>& names, int i, const std::string& fallback) {
+  return names.empty() ? fallback + std::to_string(i + 1) : names[static_cast<std::size_t>(i)];
 }
 
 }  // namespace backstep::checks

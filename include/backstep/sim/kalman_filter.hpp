@@ -72,9 +72,7 @@ class StrictFeedbackKalmanFilter {
     if (!x0.allFinite()) throw std::invalid_argument("StrictFeedbackKalmanFilter: x0 must be finite");
     if (!(options.lower.array() < options.upper.array()).all())
       throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::lower must be below upper");
-    if (!options.state_names.empty() && options.state_names.size() != static_cast<std::size_t>(n))
-      throw std::invalid_argument("StrictFeedbackKalmanFilter: Options::state_names must name all " +
-                                  std::to_string(n) + " states, got " + std::to_string(options.state_names.size()));
+    checks::require_all_or_no_names(options.state_names, n, where + "state_names");
     covariance_ = options.initial_sd.cwiseAbs2().asDiagonal();
     for (int i = 0; i < n; ++i)
       sensor_variance_(i) = options.measured[i] ? options.measurement_sd(i) * options.measurement_sd(i) +
@@ -123,12 +121,8 @@ class StrictFeedbackKalmanFilter {
     for (int i = 0; i < n; ++i) {
       if (x_(i) >= options_.lower(i) && x_(i) <= options_.upper(i)) continue;
       std::ostringstream where;
-      where << "its range within one sample (";
-      if (options_.state_names.empty())
-        where << "state " << i + 1;
-      else
-        where << options_.state_names[static_cast<std::size_t>(i)];
-      where << " reached " << x_(i)
+      where << "its range within one sample (" << checks::state_label(options_.state_names, i, "state ")
+            << " reached " << x_(i)
             << " in the model's units, outside [" << options_.lower(i) << ", " << options_.upper(i) << "])";
       throw divergence(u, where.str());
     }

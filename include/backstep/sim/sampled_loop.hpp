@@ -178,9 +178,7 @@ class SampledDataLoop {
     options_.validate();
     if (!(state_limit_.array() > 0.0).all())
       throw std::invalid_argument("SampledDataLoop: state limits must be positive");
-    if (!options_.state_names.empty() && options_.state_names.size() != static_cast<std::size_t>(n))
-      throw std::invalid_argument("SampledDataLoop: state_names must name all " + std::to_string(n) +
-                                  " states, got " + std::to_string(options_.state_names.size()));
+    checks::require_all_or_no_names(options_.state_names, n, "SampledDataLoop: state_names");
   }
 
   /// Runs from x0 at t = 0 over the output grid of `simulation` (its integrator settings apply
@@ -295,12 +293,7 @@ class SampledDataLoop {
     for (int i = 0; i < n; ++i) {
       if (std::abs(x(i)) > state_limit_(i)) {
         std::ostringstream message;
-        message << "diverged: ";
-        if (options_.state_names.empty())
-          message << "x" << i + 1;
-        else
-          message << options_.state_names[static_cast<std::size_t>(i)];
-        message << " reached " << x(i) << ", beyond its limit ±" << state_limit_(i) << ", at t = " << t << " s";
+        message << "diverged: " << checks::state_label(options_.state_names, i, "x") << " reached " << x(i) << ", beyond its limit ±" << state_limit_(i) << ", at t = " << t << " s";
         throw std::runtime_error(message.str());
       }
     }
