@@ -69,42 +69,44 @@ TEST(SmallCholesky, RefusesAMatrixThatIsNotPositiveDefinite) {
   EXPECT_EQ(small.solve(Eigen::Vector3d(1, 4, 1)), Eigen::Vector3d(1, 1, 1));
 }
 
-// A block-diagonal matrix factored by its blocks: the factor's blocks and the solves are the
-// dense loops' own, bit for bit (the terms skipped are products with exact zeros), the entries
-// outside the blocks are never read, and a block that is not positive definite fails the
-// whole factor as the dense one does.
-TEST(SmallCholesky, FactorsABlockDiagonalMatrixBlockByBlockAsTheDenseLoopsDo) {
+// A block-diagonal matrix with each diagonal block factored on its own (as the parameter
+// identifier solves its groups): the solves and the inverse are the whole matrix's, bit for bit
+// (the terms the whole factor adds are products with exact zeros), and a block that is not
+// positive definite fails its own factor as it fails the whole one.
+TEST(SmallCholesky, FactorsOfTheDiagonalBlocksSolveAsTheWholeFactorDoes) {
   std::mt19937_64 rng(20261226);
   std::normal_distribution<double> normal;
-  backstep::SmallCholesky<9>::Blocks blocks;
-  const int starts[] = {0, 3, 4, 9};  // blocks [0, 3), [3, 4), [4, 9)
-  for (int b = 0; b < 3; ++b)
-    for (int j = starts[b]; j < starts[b + 1]; ++j) {
-      blocks.begin[j] = starts[b];
-      blocks.end[j] = starts[b + 1];
-    }
   Eigen::Matrix<double, 9, 9> g = Eigen::Matrix<double, 9, 9>::Zero();
   g.block<3, 3>(0, 0) = random_spd<3>(rng, 1e3);
   g(3, 3) = 2.5;
   g.block<5, 5>(4, 4) = random_spd<5>(rng, 1e5);
   Eigen::Matrix<double, 9, 1> v;
   for (int i = 0; i < 9; ++i) v(i) = normal(rng);
-  backstep::SmallCholesky<9> dense, by_blocks;
-  ASSERT_TRUE(dense.compute(g));
-  Eigen::Matrix<double, 9, 9> outside_unread = g;
-  for (int i = 0; i < 9; ++i)
-    for (int j = 0; j < 9; ++j)
-      if (j < blocks.begin[i] || j >= blocks.end[i]) outside_unread(i, j) = std::numeric_limits<double>::quiet_NaN();
-  ASSERT_TRUE(by_blocks.compute(outside_unread, blocks));
-  EXPECT_EQ(by_blocks.solve(v), dense.solve(v));
-  EXPECT_EQ(by_blocks.inverse(), dense.inverse());
+  backstep::SmallCholesky<9> whole;
+  backstep::SmallCholesky<3> first;
+  backstep::SmallCholesky<1> middle;
+  backstep::SmallCholesky<5> last;
+  ASSERT_TRUE(whole.compute(g));
+  ASSERT_TRUE(first.compute(g.block<3, 3>(0, 0)));
+  ASSERT_TRUE(middle.compute(g.block<1, 1>(3, 3)));
+  ASSERT_TRUE(last.compute(g.block<5, 5>(4, 4)));
+  Eigen::Matrix<double, 9, 1> by_blocks;
+  by_blocks << first.solve(v.head<3>()), middle.solve(v.segment<1>(3)), last.solve(v.tail<5>());
+  EXPECT_EQ(by_blocks, whole.solve(v));
+  Eigen::Matrix<double, 9, 9> inverse = Eigen::Matrix<double, 9, 9>::Zero();
+  inverse.block<3, 3>(0, 0) = first.inverse();
+  inverse.block<1, 1>(3, 3) = middle.inverse();
+  inverse.block<5, 5>(4, 4) = last.inverse();
+  EXPECT_EQ(inverse, whole.inverse());
 
-  Eigen::Matrix<double, 9, 9> indefinite = outside_unread;
+  Eigen::Matrix<double, 9, 9> indefinite = g;
   indefinite(3, 3) = -1.0;  // the middle block
-  EXPECT_FALSE(by_blocks.compute(indefinite, blocks));
+  EXPECT_FALSE(whole.compute(indefinite));
+  EXPECT_FALSE(middle.compute(indefinite.block<1, 1>(3, 3)));
   indefinite(3, 3) = 2.5;
   indefinite(8, 8) = -1.0;  // the last
-  EXPECT_FALSE(by_blocks.compute(indefinite, blocks));
+  EXPECT_FALSE(whole.compute(indefinite));
+  EXPECT_FALSE(last.compute(indefinite.block<5, 5>(4, 4)));
 }
 
 }  // namespace

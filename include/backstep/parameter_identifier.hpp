@@ -333,25 +333,17 @@ class ParameterIdentifier {
       slopes[l] = (shifted.regressor - centre.regressor) * per_step;
       known_slopes[l] = (shifted.known - centre.known) * per_step;
     }
-    ParameterVector moment_here = ParameterVector::Zero();
-    ParameterMatrix information_here = ParameterMatrix::Zero();
     for (int i = 0; i < n; ++i) {
       const auto psi = filtered_regressor_.col(i);
       if (psi.isZero(0.0)) continue;
       // A step's regressor involves few of ϑ's entries and few states: the sums below run over
-      // the entries that are not zero at this sample only (the others add exact zeros).
-      std::array<int, n> states{};  // l with ∂ψ_i/∂x̂_l ≠ 0
-      int state_count = 0;
-      for (int l = 0; l < n; ++l)
-        if (!slopes[l].col(i).isZero(0.0)) states[state_count++] = l;
-      std::array<int, m> entries{};  // j with ψ_i^f(j) ≠ 0 or ∂ψ_i(j)/∂x̂ ≠ 0
-      int entry_count = 0;
-      for (int j = 0; j < m; ++j) {
-        bool active = psi(j) != 0.0;
-        for (int c = 0; c < state_count && !active; ++c) active = slopes[states[c]](j, i) != 0.0;
-        if (active) entries[entry_count++] = j;
-      }
-      note_entries(i, entries, entry_count);
+      // those it has involved at some sample so far (the others add exact zeros).
+      note_pattern(i, psi, slopes);
+      const StepPattern& pattern = step_pattern_[i];
+      const std::array<int, n>& states = pattern.states;  // l with ∂ψ_i/∂x̂_l ≠ 0
+      const int state_count = pattern.state_count;
+      const std::array<int, m>& entries = pattern.entries;  // j with ψ_i^f(j) ≠ 0 or ∂ψ_i(j)/∂x̂ ≠ 0
+      const int entry_count = pattern.entry_count;
       StateVector known_gradient;
       for (int l = 0; l < n; ++l) known_gradient(l) = known_slopes[l](i);
       const StateVector cross_weights =
@@ -381,23 +373,28 @@ class ParameterIdentifier {
         const int row = entries[a];
         double cross = 0.0;
         for (int c = 0; c < state_count; ++c) cross += slopes[states[c]](row, i) * cross_weights(states[c]);
-        moment_here(row) += weight * (psi(row) * y - cross);
-        for (int b = 0; b < entry_count; ++b) {
+        const double moment_term = weight * (psi(row) * y - cross);
+        moment_(row) += moment_term;
+        block_moment_(row) += moment_term;
+        for (int b = 0; b <= a; ++b) {  // the terms are symmetric in (row, column)
           const int column = entries[b];
           double noise = 0.0;
           for (int c = 0; c < state_count; ++c) noise += jacobian_noise[a][c] * slopes[states[c]](column, i);
-          information_here(row, column) += weight * (psi(row) * psi(column) - noise);
-          score_noise_(row, column) += score_weight * psi(row) * psi(column) + weight * noise;
+          const double information_term = weight * (psi(row) * psi(column) - noise);
+          const double score_noise_term = score_weight * psi(row) * psi(column) + weight * noise;
+          information_(row, column) += information_term;
+          block_information_(row, column) += information_term;
+          score_noise_(row, column) += score_noise_term;
+          if (column == row) continue;
+          information_(column, row) += information_term;
+          block_information_(column, row) += information_term;
+          score_noise_(column, row) += score_noise_term;
         }
       }
     }
-    information_ += information_here;
-    moment_ += moment_here;
-    // The score of the normal equations over a block is a_b − B_b ϑ: its second moments are
-    // kept so that the long-run variance is evaluated at the current estimate, not at the
-    // estimates each block had.
-    block_moment_ += moment_here;
-    block_information_ += information_here;
+    // The score of the normal equations over a block is a_b − B_b ϑ (block_moment_,
+    // block_information_): its second moments are kept so that the long-run variance is
+    // evaluated at the current estimate, not at the estimates each block had.
     const bool block_ends = ++block_samples_ >= static_cast<long>(std::ceil(16.0 * filter_memory() / period));
     if (block_ends) {
       const Eigen::Map<const Eigen::Matrix<double, m * m, 1>> b(block_information_.data());
@@ -436,37 +433,16 @@ class ParameterIdentifier {
   // one Cholesky factor of Ĩ² + M̂, positive definite whatever the sign of Ĩ's eigenvalues (the
   // noise subtracted can exceed what weak data hold). Along a direction the data barely inform,
   // w = λ r/(λ² + m): continuous through λ = 0, and small while the pull is mostly noise. Ĩ is
-  // block diagonal (regroup), and so are Ĩ² + M̂ and its factor.
+  // block diagonal (regroup), and so are Ĩ² + M̂ and its factor: each group is solved on its own.
   void solve(bool update_covariance) {
     const ParameterVector& scale = options_.prior_sd;
     const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
     if (grouping_stale_) regroup();
-    const auto& order = grouping_.order;
-    const auto& blocks = grouping_.blocks;
-    ParameterMatrix whitened = ParameterMatrix::Zero();  // Ĩ in the grouped order
-    for (int a = 0; a < m; ++a)
-      for (int b = blocks.begin[a]; b < blocks.end[a]; ++b)
-        whitened(a, b) = scale(order[a]) * information_(order[a], order[b]) * scale(order[b]);
-    ParameterMatrix system;  // Ĩ² + M̂ in the grouped order: the lower triangle of its blocks
-    for (int a = 0; a < m; ++a) {
-      for (int b = blocks.begin[a]; b <= a; ++b) {
-        double entry = scale(order[a]) * score_noise_(order[a], order[b]) * scale(order[b]);
-        for (int c = blocks.begin[a]; c < blocks.end[a]; ++c) entry += whitened(a, c) * whitened(c, b);
-        system(a, b) = entry;
-      }
-      if (!(system(a, a) > 0.0)) system(a, a) = 1.0;  // a fixed or not yet excited parameter's empty row
-    }
-    SmallCholesky<m> factor;
-    if (!factor.compute(system, blocks)) return;
-    ParameterVector grouped;
-    for (int a = 0; a < m; ++a) grouped(a) = pull(order[a]);
-    factor.solve_in_place(grouped);
-    ParameterVector step;  // w, in ϑ's order
-    for (int a = 0; a < m; ++a) {
-      double entry = 0.0;
-      for (int c = blocks.begin[a]; c < blocks.end[a]; ++c) entry += whitened(a, c) * grouped(c);
-      step(order[a]) = entry;
-    }
+    ParameterVector step;                            // w, in ϑ's order
+    ParameterMatrix gain = ParameterMatrix::Zero();  // H = Ĩ(Ĩ² + M̂)⁻¹, in ϑ's order (update_covariance)
+    for (int begin = 0; begin < m; begin = grouping_.end[begin])
+      if (!solve_group<1>(begin, grouping_.end[begin] - begin, pull, step, update_covariance ? &gain : nullptr))
+        return;
     const ParameterVector solution = initial_ + scale.cwiseProduct(step);
     if (!solution.allFinite()) return;
     estimate_ = solution;
@@ -475,10 +451,6 @@ class ParameterIdentifier {
     // w − w_true = (HĨ − I) w_true + H ε with H = Ĩ(Ĩ² + M̂)⁻¹, w_true ~ N(0, I) (the prior) and ε
     // of the scores' measured variance M̃ = S M_blocks S: Σ = S ((HĨ − I)(HĨ − I)ᵀ + H M̃ Hᵀ) S. A
     // direction the data do not inform keeps the prior's σ.
-    ParameterMatrix gain;  // H, in ϑ's order
-    const ParameterMatrix grouped_gain = whitened * factor.inverse();
-    for (int a = 0; a < m; ++a)
-      for (int b = 0; b < m; ++b) gain(order[a], order[b]) = grouped_gain(a, b);
     const double degrees_of_freedom = static_cast<double>(blocks_) / static_cast<double>(blocks_ - 1);
     const ParameterMatrix score_variance =
         degrees_of_freedom * scale.asDiagonal() * score_variance_at(estimate_) * scale.asDiagonal();
@@ -489,19 +461,83 @@ class ParameterIdentifier {
     covariance_ = 0.5 * (covariance_ + covariance_.transpose()).eval();
   }
 
+  // One group's share of solve: its entries of w (and of H), from the group's own blocks of Ĩ and
+  // Ĩ² + M̂. The group's size is a compile-time constant (Size, found by counting up from 1), so
+  // that the small loops unroll; false if its Ĩ² + M̂ is not positive definite.
+  template <int Size>
+  bool solve_group(int begin, int size, const ParameterVector& pull, ParameterVector& step,
+                   ParameterMatrix* gain) const {
+    if constexpr (Size < m) {
+      if (size != Size) return solve_group<Size + 1>(begin, size, pull, step, gain);
+    }
+    const ParameterVector& scale = options_.prior_sd;
+    const int* order = grouping_.order.data() + begin;
+    Eigen::Matrix<double, Size, Size> whitened;  // the group's block of Ĩ
+    for (int a = 0; a < Size; ++a)
+      for (int b = 0; b < Size; ++b)
+        whitened(a, b) = scale(order[a]) * information_(order[a], order[b]) * scale(order[b]);
+    Eigen::Matrix<double, Size, Size> system;  // its block of Ĩ² + M̂: the lower triangle
+    for (int a = 0; a < Size; ++a) {
+      for (int b = 0; b <= a; ++b) {
+        double entry = scale(order[a]) * score_noise_(order[a], order[b]) * scale(order[b]);
+        for (int c = 0; c < Size; ++c) entry += whitened(a, c) * whitened(c, b);
+        system(a, b) = entry;
+      }
+      if (!(system(a, a) > 0.0)) system(a, a) = 1.0;  // a fixed or not yet excited parameter's empty row
+    }
+    SmallCholesky<Size> factor;
+    if (!factor.compute(system)) return false;
+    Eigen::Matrix<double, Size, 1> grouped;
+    for (int a = 0; a < Size; ++a) grouped(a) = pull(order[a]);
+    factor.solve_in_place(grouped);
+    for (int a = 0; a < Size; ++a) {
+      double entry = 0.0;
+      for (int c = 0; c < Size; ++c) entry += whitened(a, c) * grouped(c);
+      step(order[a]) = entry;
+    }
+    if (gain) {
+      const Eigen::Matrix<double, Size, Size> block = whitened * factor.inverse();
+      for (int a = 0; a < Size; ++a)
+        for (int b = 0; b < Size; ++b) (*gain)(order[a], order[b]) = block(a, b);
+    }
+    return true;
+  }
+
   // Ĩ = S I S, in ϑ's order.
   ParameterMatrix whitened_information() const {
     const ParameterVector& scale = options_.prior_sd;
     return scale.asDiagonal() * information_ * scale.asDiagonal();
   }
 
-  // Records which of ϑ's entries step i's regression involved at this sample.
-  void note_entries(int i, const std::array<int, m>& entries, int count) {
-    for (int a = 0; a < count; ++a) {
-      if (step_entries_[i][entries[a]]) continue;
-      step_entries_[i][entries[a]] = true;
-      grouping_stale_ = true;
+  // Adds to step i's pattern the states on which its regressor's slopes are not zero at this
+  // sample, and the entries of ϑ its regressor or those slopes touch.
+  template <class Column>
+  void note_pattern(int i, const Column& psi, const Eigen::Matrix<double, m, n> (&slopes)[n]) {
+    StepPattern& pattern = step_pattern_[i];
+    ParameterVector activity = psi.cwiseAbs();
+    bool grew = false;
+    for (int l = 0; l < n; ++l) {
+      const auto column = slopes[l].col(i);
+      if (!pattern.has_state[l]) {
+        if (column.isZero(0.0)) continue;
+        pattern.has_state[l] = true;
+        grew = true;
+      }
+      activity += column.cwiseAbs();
     }
+    for (int j = 0; j < m; ++j) {
+      if (pattern.has_entry[j] || activity(j) == 0.0) continue;
+      pattern.has_entry[j] = true;
+      grew = true;
+    }
+    if (!grew) return;
+    pattern.state_count = 0;
+    for (int l = 0; l < n; ++l)
+      if (pattern.has_state[l]) pattern.states[pattern.state_count++] = l;
+    pattern.entry_count = 0;
+    for (int j = 0; j < m; ++j)
+      if (pattern.has_entry[j]) pattern.entries[pattern.entry_count++] = j;
+    grouping_stale_ = true;
   }
 
   // The groups of ϑ's entries that some step's regression has coupled (connected through the
@@ -516,9 +552,9 @@ class ParameterIdentifier {
       for (int i = 0; i < n; ++i) {
         int lowest = m;
         for (int j = 0; j < m; ++j)
-          if (step_entries_[i][j]) lowest = std::min(lowest, group[j]);
+          if (step_pattern_[i].has_entry[j]) lowest = std::min(lowest, group[j]);
         for (int j = 0; j < m; ++j)
-          if (step_entries_[i][j] && group[j] != lowest) {
+          if (step_pattern_[i].has_entry[j] && group[j] != lowest) {
             group[j] = lowest;
             merged = true;
           }
@@ -529,10 +565,7 @@ class ParameterIdentifier {
       const int begin = next;
       for (int j = 0; j < m; ++j)
         if (group[j] == label) grouping_.order[next++] = j;
-      for (int a = begin; a < next; ++a) {
-        grouping_.blocks.begin[a] = begin;
-        grouping_.blocks.end[a] = next;
-      }
+      for (int a = begin; a < next; ++a) grouping_.end[a] = next;
     }
     grouping_stale_ = false;
   }
@@ -645,11 +678,20 @@ class ParameterIdentifier {
   Eigen::Matrix<double, m, m * m> moment_information_ = Eigen::Matrix<double, m, m * m>::Zero();  // Σ_b a_b vec(B_b)ᵀ
   Eigen::Matrix<double, m * m, m * m> information_information_ =
       Eigen::Matrix<double, m * m, m * m>::Zero();  // Σ_b vec(B_b) vec(B_b)ᵀ
-  // The normal equations' block structure (see regroup): which entries each step involved.
-  std::array<std::array<bool, m>, n> step_entries_{};
+  // What each step's regression has involved so far (note_pattern), in ascending order; its
+  // entries give the normal equations' block structure (regroup).
+  struct StepPattern {
+    std::array<bool, n> has_state{};
+    std::array<bool, m> has_entry{};
+    std::array<int, n> states{};
+    std::array<int, m> entries{};
+    int state_count = 0;
+    int entry_count = 0;
+  };
+  std::array<StepPattern, n> step_pattern_{};
   struct Grouping {
     std::array<int, m> order{};  // ϑ's entries, group by group
-    typename SmallCholesky<m>::Blocks blocks = SmallCholesky<m>::Blocks::whole();
+    std::array<int, m> end{};    // end[a]: one past the last entry of a's group, in that order
   } grouping_;
   bool grouping_stale_ = true;
   long block_samples_ = 0;

@@ -1,8 +1,7 @@
 // Cholesky factorization G = L Lᵀ of a small fixed-size symmetric positive definite matrix,
-// with straight loops over a row-major factor and the reciprocals of its diagonal kept. A
-// matrix known to be block diagonal is factored block by block: L has the same blocks, and
-// each block's entries come out exactly as the dense loops compute them (the skipped terms are
-// products with exact zeros).
+// with straight loops over a row-major factor and the reciprocals of its diagonal kept. Of a
+// block-diagonal matrix, each diagonal block factored on its own gives the whole factor's
+// entries and solves exactly (the terms the whole factor adds are products with exact zeros).
 // Eigen's LLT runs its blocked kernels with run-time sizes even for a 9 × 9 matrix, which costs
 // twice these loops on the identifier's per-sample solves (docs/performance.md); use Eigen::LLT
 // anywhere the size is not small and fixed.
@@ -21,22 +20,9 @@ class SmallCholesky {
   using Matrix = Eigen::Matrix<double, N, N>;
   using Vector = Eigen::Matrix<double, N, 1>;
 
-  /// Contiguous diagonal blocks outside which a matrix is zero: entry j lies in the block
-  /// [begin[j], end[j]).
-  struct Blocks {
-    std::array<int, N> begin{}, end{};
-    /// One block: the whole matrix.
-    static Blocks whole() {
-      Blocks b;
-      b.end.fill(N);
-      return b;
-    }
-  };
-
-  /// Factors the lower triangle of `g`, whose entries outside `blocks` are taken as zero (not
-  /// read); false (and the factor unusable) unless g is positive definite to working precision.
-  bool compute(const Matrix& g, const Blocks& blocks = Blocks::whole()) {
-    blocks_ = blocks;
+  /// Factors the lower triangle of `g`; false (and the factor unusable) unless g is positive
+  /// definite to working precision.
+  bool compute(const Matrix& g) {
     ok_ = true;
     for (int j = 0; j < N && ok_; ++j) factor_column(g, j);
     return ok_;
@@ -50,19 +36,19 @@ class SmallCholesky {
     for (int i = 0; i < N; ++i) {
       const double entry = v(i) * inverse_diagonal_[i];
       v(i) = entry;
-      for (int k = i + 1; k < blocks_.end[i]; ++k) v(k) -= factor_[k][i] * entry;
+      for (int k = i + 1; k < N; ++k) v(k) -= factor_[k][i] * entry;
     }
     for (int i = N - 1; i >= 0; --i) {
       const double entry = v(i) * inverse_diagonal_[i];
       v(i) = entry;
-      for (int k = blocks_.begin[i]; k < i; ++k) v(k) -= factor_[i][k] * entry;
+      for (int k = 0; k < i; ++k) v(k) -= factor_[i][k] * entry;
     }
   }
   Vector solve(Vector v) const {
     solve_in_place(v);
     return v;
   }
-  /// G⁻¹ (zero outside the blocks).
+  /// G⁻¹.
   Matrix inverse() const {
     Matrix out;
     for (int j = 0; j < N; ++j) {
@@ -76,9 +62,8 @@ class SmallCholesky {
  private:
   // Column j of L from g and columns 0..j−1; clears ok_ at a pivot that is not positive.
   void factor_column(const Matrix& g, int j) {
-    const int begin = blocks_.begin[j], end = blocks_.end[j];
     double pivot = g(j, j);
-    for (int k = begin; k < j; ++k) pivot -= factor_[j][k] * factor_[j][k];
+    for (int k = 0; k < j; ++k) pivot -= factor_[j][k] * factor_[j][k];
     if (!(pivot > 0.0) || !std::isfinite(pivot)) {
       ok_ = false;
       return;
@@ -86,16 +71,15 @@ class SmallCholesky {
     const double diagonal = std::sqrt(pivot);
     factor_[j][j] = diagonal;
     inverse_diagonal_[j] = 1.0 / diagonal;
-    for (int i = j + 1; i < end; ++i) {
+    for (int i = j + 1; i < N; ++i) {
       double entry = g(i, j);
-      for (int k = begin; k < j; ++k) entry -= factor_[i][k] * factor_[j][k];
+      for (int k = 0; k < j; ++k) entry -= factor_[i][k] * factor_[j][k];
       factor_[i][j] = entry * inverse_diagonal_[j];
     }
   }
 
-  double factor_[N][N] = {};  // L, row-major, lower triangle (only blocks_'s entries are read)
+  double factor_[N][N] = {};  // L, row-major, lower triangle
   double inverse_diagonal_[N] = {};
-  Blocks blocks_ = Blocks::whole();
   bool ok_ = false;
 };
 
