@@ -438,8 +438,9 @@ class ParameterIdentifier {
     const ParameterVector& scale = options_.prior_sd;
     const ParameterVector pull = scale.cwiseProduct(moment_ - information_ * initial_);
     if (grouping_stale_) regroup();
-    ParameterVector step;                            // w, in ϑ's order
-    ParameterMatrix gain = ParameterMatrix::Zero();  // H = Ĩ(Ĩ² + M̂)⁻¹, in ϑ's order (update_covariance)
+    ParameterVector step;  // w, in ϑ's order
+    ParameterMatrix gain;  // H = Ĩ(Ĩ² + M̂)⁻¹, in ϑ's order: only for the covariance, at a block's end
+    if (update_covariance) gain.setZero();
     for (int begin = 0; begin < m; begin = grouping_.end[begin])
       if (!solve_group<1>(begin, grouping_.end[begin] - begin, pull, step, update_covariance ? &gain : nullptr))
         return;

@@ -293,7 +293,8 @@ class SampledDataLoop {
     for (int i = 0; i < n; ++i) {
       if (std::abs(x(i)) > state_limit_(i)) {
         std::ostringstream message;
-        message << "diverged: " << checks::state_label(options_.state_names, i, "x") << " reached " << x(i) << ", beyond its limit ±" << state_limit_(i) << ", at t = " << t << " s";
+        message << "diverged: " << checks::state_label(options_.state_names, i, "x") << " reached " << x(i)
+                << ", beyond its limit ±" << state_limit_(i) << ", at t = " << t << " s";
         throw std::runtime_error(message.str());
       }
     }
