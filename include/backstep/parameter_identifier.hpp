@@ -77,6 +77,9 @@ class ParameterIdentifier {
   static constexpr int m = p + r;
   /// Blocks of the batch means before the sandwich σ replaces the prior's (bias compensation).
   static constexpr long kMinimumBlocks = 8;
+  /// Added to the diagonal of each group's Ĩ² + M̂, relative to its largest entry (solve): about
+  /// 300 times the rounding of a small Cholesky factorization.
+  static constexpr double kRelativeJitter = 1e-13;
   using StateVector = Eigen::Matrix<double, n, 1>;
   using ParameterVector = Eigen::Matrix<double, m, 1>;
   using ParameterMatrix = Eigen::Matrix<double, m, m>;
@@ -486,6 +489,12 @@ class ParameterIdentifier {
       }
       if (!(system(a, a) > 0.0)) system(a, a) = 1.0;  // a fixed or not yet excited parameter's empty row
     }
+    // Ĩ² + M̂ is positive semidefinite, and singular while few samples span the group (at the
+    // first, one regressor): whether its Cholesky factor exists must not depend on rounding, or
+    // two evaluations of the same law that differ in the last bit take different paths here.
+    // A jitter far above rounding and far below any information the data hold settles it.
+    const double jitter = kRelativeJitter * system.diagonal().maxCoeff();
+    system.diagonal().array() += jitter;
     SmallCholesky<Size> factor;
     if (!factor.compute(system)) return false;
     Eigen::Matrix<double, Size, 1> grouped;

@@ -65,8 +65,10 @@ struct EhssModularTuning {
   /// the robust design's 0.3 makes the sampled loop unstable on ±20 % plants whose parameters
   /// the identifier has found (docs/sampled-data.md).
   std::array<double, 5> kappa_x{0, 0.1, 0.1, 0.1, 0.1};
-  /// λ of the identifier's filters λ/(s + λ) (rad/s).
-  double filter_rate_rad_s = 300.0;
+  /// λ of the identifier's filters λ/(s + λ) (rad/s): fast enough to find a ±20 % plant within a
+  /// few milliseconds on the drive's sensors, where the nominal law may be unstable; above
+  /// about 1000 rad/s the filtered noise biases b̂2 (docs/identification.md).
+  double filter_rate_rad_s = 800.0;
   /// The prior's standard deviation, a fraction of each nominal parameter (γ² scales the
   /// covariance: γ = 0 freezes the estimates).
   double prior_sd = 0.3;
