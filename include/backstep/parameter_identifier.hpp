@@ -78,7 +78,7 @@ class ParameterIdentifier {
   /// Blocks of the batch means before the sandwich σ replaces the prior's (bias compensation).
   static constexpr long kMinimumBlocks = 8;
   /// Added to the diagonal of each group's Ĩ² + M̂, relative to its largest entry (solve): about
-  /// 300 times the rounding of a small Cholesky factorization.
+  /// 200 times the rounding bound of a 3 × 3 Cholesky factor's pivots (γ₄ ≈ 4.4e-16).
   static constexpr double kRelativeJitter = 1e-13;
   using StateVector = Eigen::Matrix<double, n, 1>;
   using ParameterVector = Eigen::Matrix<double, m, 1>;
