@@ -492,7 +492,8 @@ class ParameterIdentifier {
     // Ĩ² + M̂ is positive semidefinite, and singular while few samples span the group (at the
     // first, one regressor): whether its Cholesky factor exists must not depend on rounding, or
     // two evaluations of the same law that differ in the last bit take different paths here.
-    // A jitter far above rounding and far below any information the data hold settles it.
+    // A jitter far above rounding and, on the EHSS, far below what the data hold settles it
+    // (docs/identification.md).
     const double jitter = kRelativeJitter * system.diagonal().maxCoeff();
     system.diagonal().array() += jitter;
     SmallCholesky<Size> factor;
