@@ -697,5 +697,33 @@ TEST(EhssIdentification, AFasterSineIdentifiesTheLoadsMass) {
   EXPECT_TRUE(found);
 }
 
+// On the thesis' sine the loop moves the true pressure in answer to the sensor's noise, and an
+// identifier that regresses on the reading the law answered finds that motion correlated with
+// its regressor's errors: on these seeds b̂2 slides to about half the truth with a σ that does
+// not cover it. With a second conversion of each sensor for the identifier (noise of its own)
+// the same seeds land within 3σ (docs/identification.md, "Excitation").
+TEST(EhssIdentification, ASecondReadingForTheIdentifierMakesTheThesisSinesB2Honest) {
+  for (const std::uint64_t seed : {25u, 47u}) {
+    EhssScenario s = modular_on_drive_sensors(EhssCase::sine, 5e3, true);
+    s.plant = EhssPlantKind::matched;
+    s.sampling.seed = seed;
+    s.simulation.duration_s = 10.0;
+    auto b2_error_in_sigmas = [&](EhssIdentifierReading reading) {
+      s.modular.identifier_reading = reading;
+      MemoryTrace trace;
+      const EhssRunResult r = run_ehss_simulation(s, trace);
+      EXPECT_TRUE(r.outcome.completed) << r.outcome.failure;
+      for (const EhssEstimateSummary& e : r.estimates)
+        if (e.name == "b2") return (e.value - e.truth) / e.sd;
+      ADD_FAILURE() << "no b2 estimate";
+      return 0.0;
+    };
+    const double shared = b2_error_in_sigmas(EhssIdentifierReading::shared);
+    const double separate = b2_error_in_sigmas(EhssIdentifierReading::separate);
+    EXPECT_LT(shared, -3.0) << "seed " << seed << ": the shared reading's b2 was expected low";
+    EXPECT_LE(std::abs(separate), 3.0) << "seed " << seed;
+  }
+}
+
 }  // namespace
 }  // namespace backstep::scenarios

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "backstep/scenarios/ehss_simulation.hpp"
@@ -67,6 +68,21 @@ TEST(EhssUnits, TheControllerAndPlantUnitsReproduceTheSampledLoopWithoutNoise) {
 TEST(EhssUnits, TheControllerAndPlantUnitsReproduceTheSampledLoopWithNoise) {
   const Mismatch m = compare_units_with_runner(modular_at_5khz(true));
   EXPECT_LE(m.worst, 1e-12) << m.where;
+}
+
+// The controller unit reads one measurement per sample: a second conversion for the identifier
+// is refused, naming the field, rather than silently fed the first.
+TEST(EhssUnits, TheControllerUnitRefusesASeparateIdentifierReading) {
+  EhssScenario s = modular_at_5khz(true);
+  s.modular.identifier_reading = EhssIdentifierReading::separate;
+  try {
+    EhssControllerUnit controller(s);
+    FAIL() << "a separate identifier reading was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_EQ(std::string(error.what()).rfind("controller.modular.identifier_reading", 0), 0u) << error.what();
+  }
+  s.modular.identifier_reading = EhssIdentifierReading::shared;
+  EXPECT_NO_THROW(EhssControllerUnit{s});
 }
 
 }  // namespace

@@ -254,6 +254,37 @@ TEST(SampledModularController, LawWithExactEstimatesDissipatesVAtTheDesignedRate
   }
 }
 
+// With a second reading the identifier regresses on it and the law reads the first: the
+// identifier's estimates are those of one fed the second reading and the commands applied, and
+// the command is the law's at the first reading with those estimates.
+TEST(SampledModularController, TheIdentifierRegressesOnTheSecondReadingAndTheLawOnTheFirst) {
+  const double h = 2e-3;
+  Modular dsp = make_modular(h);
+  Identifier on_second(Plant{}, identifier_options(), nominal()), on_first(Plant{}, identifier_options(), nominal());
+  const Law law(Plant{}, TwoSines{}, law_gains());
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> normal(0.0, 1e-3);
+  using X = Eigen::Matrix<double, 5, 1>;
+  double applied = 0.0;  // the command held over the period that ends at this sample
+  for (long k = 0; k < 500; ++k) {
+    const double t = static_cast<double>(k) * h;
+    X first, second;
+    for (int i = 0; i < 5; ++i) {
+      const double state = 0.1 * std::sin(0.7 * (i + 1) * t + i);
+      first(i) = state + normal(rng);
+      second(i) = state + normal(rng);
+    }
+    on_second.update(second, applied, h);
+    on_first.update(first, applied, h);
+    const double u = dsp.sample(t, first, second);
+    ASSERT_EQ(dsp.identifier().estimate(), on_second.estimate()) << "sample " << k;
+    const double expected = law.evaluate(first, dsp.theta_hat(), dsp.rho_hat(), t).u;
+    ASSERT_NEAR(u, expected, 1e-12 * std::max(1.0, std::abs(expected))) << "sample " << k;
+    applied = u;
+  }
+  EXPECT_NE(dsp.identifier().estimate(), on_first.estimate());
+}
+
 TEST(SampledModularController, RefusesALawThatAdapts) {
   Law::Gains gains = law_gains();
   gains.Gamma = Law::ThetaMatrix::Identity();

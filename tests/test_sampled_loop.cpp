@@ -168,6 +168,58 @@ TEST(SampledDataLoop, DelayOfOneSampleAppliesEachCommandOneSampleLate) {
   }
 }
 
+// LinearFeedback that also takes a second reading of the sensors, and records it.
+struct TwoReadingFeedback : LinearFeedback {
+  std::vector<Vector2> second;
+  using LinearFeedback::sample;
+  double sample(double t, const Vector2& x, const Vector2& second_reading) {
+    second.push_back(second_reading);
+    return LinearFeedback::sample(t, x);
+  }
+};
+
+TEST(SampledDataLoop, ASecondReadingIsIndependentAndLeavesTheFirstAsItWas) {
+  SampledDataOptions sampling;
+  sampling.sample_period_s = 0.01;
+  MeasurementModel<2>::Options noise;
+  noise.noise_sd = Vector2(1e-3, 1e-2);
+  noise.seed = 7;
+  auto run = [&](bool second_reading) {
+    sampling.second_reading = second_reading;
+    auto loop = make_sampled_loop(TwoReadingFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(noise), sampling);
+    run_loop(loop, Vector2(1.0, 0.0), tight_options(2.0, 0.01));
+    return loop.controller();
+  };
+  const TwoReadingFeedback one = run(false), two = run(true);
+  EXPECT_TRUE(one.second.empty());  // without the option the loop calls sample(t, reading)
+  ASSERT_EQ(two.second.size(), two.measured.size());
+  ASSERT_EQ(one.measured.size(), two.measured.size());
+  // The law's reading, and so the run, is the one a single reading gives.
+  for (std::size_t k = 0; k < one.measured.size(); ++k) EXPECT_EQ(one.measured[k], two.measured[k]) << "sample " << k;
+  // The second reading is of the same state with noise of its own: never equal to the first,
+  // and the two readings' difference has √2 times the sensor's σ.
+  Vector2 sum_squares = Vector2::Zero();
+  for (std::size_t k = 0; k < two.second.size(); ++k) {
+    EXPECT_NE(two.second[k], two.measured[k]) << "sample " << k;
+    sum_squares += (two.second[k] - two.measured[k]).cwiseAbs2();
+  }
+  const double samples = static_cast<double>(two.second.size());
+  for (int i = 0; i < 2; ++i)
+    EXPECT_NEAR(std::sqrt(sum_squares(i) / samples / 2.0) / noise.noise_sd(i), 1.0, 0.25) << "channel " << i;
+}
+
+TEST(SampledDataLoop, ASecondReadingNeedsAControllerThatTakesIt) {
+  SampledDataOptions sampling;
+  sampling.sample_period_s = 0.01;
+  sampling.second_reading = true;
+  try {
+    auto loop = make_sampled_loop(LinearFeedback{}, DoubleIntegrator{}, MeasurementModel<2>(), sampling);
+    FAIL() << "a controller without sample(t, reading, second_reading) was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("second_reading"), std::string::npos) << error.what();
+  }
+}
+
 TEST(SampledDataLoop, CommandLimitIsNeverExceeded) {
   SampledDataOptions sampling;
   sampling.sample_period_s = 0.01;
@@ -308,6 +360,32 @@ TEST(MeasurementModel, SameSeedSameNoiseOtherSeedOtherNoiseAndSigmaAsSpecified) 
     const double sd = std::sqrt(sum_squares(i) / samples - mean * mean);
     EXPECT_NEAR(sd / options.noise_sd(i), 1.0, 0.03) << "channel " << i;
     EXPECT_LT(std::abs(mean), 4.0 * options.noise_sd(i) / std::sqrt(double(samples)));
+  }
+}
+
+TEST(MeasurementModel, ASecondConversionHasTheSameSigmaAndNoiseOfItsOwn) {
+  MeasurementModel<2>::Options options;
+  options.noise_sd = Vector2(1e-6, 2.0);
+  options.seed = 42;
+  MeasurementModel<2> first(options);
+  MeasurementModel<2> second = first.second_conversion();
+  MeasurementModel<2> again = MeasurementModel<2>(options).second_conversion();
+  EXPECT_NE(second.options().seed, options.seed);
+  EXPECT_EQ(second.options().noise_sd, options.noise_sd);
+  const Vector2 x(0.5, -1.0);
+  const int samples = 20000;
+  Vector2 sum_squares = Vector2::Zero(), cross = Vector2::Zero();
+  for (int i = 0; i < samples; ++i) {
+    const Vector2 a = first.measure(x) - x, b = second.measure(x) - x;
+    EXPECT_EQ(again.measure(x) - x, b);  // reproducible from the first model's seed
+    sum_squares += b.cwiseAbs2();
+    cross += a.cwiseProduct(b);
+  }
+  for (int i = 0; i < 2; ++i) {
+    const double variance = options.noise_sd(i) * options.noise_sd(i);
+    EXPECT_NEAR(std::sqrt(sum_squares(i) / samples) / options.noise_sd(i), 1.0, 0.03) << "channel " << i;
+    // Uncorrelated with the first reading: |r| within 4 standard errors of 0.
+    EXPECT_LT(std::abs(cross(i) / samples / variance), 4.0 / std::sqrt(double(samples))) << "channel " << i;
   }
 }
 

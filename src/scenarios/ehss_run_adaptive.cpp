@@ -5,6 +5,8 @@
 // shared by all four.
 #include "ehss_runner.hpp"
 
+#include <utility>
+
 #include "backstep/sim/closed_loop.hpp"
 #include "backstep/sim/simulate.hpp"
 #include "ehss_sampled_stack.hpp"
@@ -22,6 +24,12 @@ class ReadsInSi {
   ReadsInSi(Dsp dsp, const ControllerModel& model) : dsp_(std::move(dsp)), model_(model) {}
   double sample(double t, const ControllerModel::State& measured) {
     return dsp_.sample(t, model_.to_model(model_.to_physical(measured)));
+  }
+  template <class D = Dsp, class = decltype(std::declval<D&>().sample(0.0, std::declval<const ControllerModel::State&>(),
+                                                                      std::declval<const ControllerModel::State&>()))>
+  double sample(double t, const ControllerModel::State& measured, const ControllerModel::State& second_reading) {
+    return dsp_.sample(t, model_.to_model(model_.to_physical(measured)),
+                       model_.to_model(model_.to_physical(second_reading)));
   }
   double dissipation_rate(double t, const ControllerModel::State& x) const { return dsp_.dissipation_rate(t, x); }
   const Dsp& dsp() const { return dsp_; }

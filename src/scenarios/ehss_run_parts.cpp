@@ -146,10 +146,14 @@ RunParts assemble_run(const EhssScenario& s) {
   if (s.sampling.sampled())
     sampled.emplace(SampledParts{make_measurement(s, model), make_sampled_options(s, model),
                                  sampled_state_limit(s, model)});
+  ControllerParts controller = controller_parts(s, model);
+  // Only an identifier reads the second conversion; the law always reads the first.
+  if (sampled && controller.identifier && s.modular.identifier_reading == EhssIdentifierReading::separate)
+    sampled->options.second_reading = true;
   return RunParts{model,
                   model_reference(s, model.scaling().length_m),
                   RigParts{make_plant(s), model.parameters_of(s.plant_parameters), s.plant_parameters.supply_pressure_pa},
-                  controller_parts(s, model),
+                  std::move(controller),
                   std::move(sampled),
                   trace_parts(s),
                   s.simulation};

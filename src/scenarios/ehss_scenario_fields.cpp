@@ -167,6 +167,10 @@ void add_modular_tuning(Table f, EhssModularTuning& m) {
         real(m.saturation_margin, R::fraction));
   f.add("state_filter", "the law reads the [controller.robust] Kalman filter's state (the identifier: the measurements)",
         EhssBooleanValue{&m.state_filter});
+  f.add("identifier_reading", "identifier-reading",
+        "what the identifier regresses on: shared (the reading the law uses) or separate (a second conversion of "
+        "each sensor within the sample period, with noise of its own; docs/identification.md)",
+        choice(m.identifier_reading, {"shared", "separate"}));
 }
 
 void add_pid_gains(Table f, PidGains& pid) {

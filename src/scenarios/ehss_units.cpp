@@ -90,7 +90,12 @@ struct EhssControllerUnit::Stack {
 EhssControllerUnit::EhssControllerUnit(const EhssScenario& scenario) {
   if (scenario.controller_kind != EhssControllerKind::tuning_functions)
     throw std::invalid_argument("controller.kind: the controller unit runs a tuning-function design, not PID");
-  stack_ = std::make_unique<Stack>(sampled_run_parts(scenario, "controller"));
+  RunParts parts = sampled_run_parts(scenario, "controller");
+  if (parts.sampled->options.second_reading)
+    throw std::invalid_argument(
+        "controller.modular.identifier_reading: the controller unit reads one measurement per sample; "
+        "\"separate\" (a second conversion for the identifier) is for ehss_sim's simulated loop");
+  stack_ = std::make_unique<Stack>(std::move(parts));
 }
 EhssControllerUnit::~EhssControllerUnit() = default;
 

@@ -56,6 +56,12 @@ struct EhssRobustTuning {
   std::array<double, 5> process_noise{1e-12, 1e-5, 1.0, 1e-10, 1e-2};
 };
 
+/// What the modular design's identifier regresses on: the reading the law reads (`shared`, one
+/// conversion of each sensor per sample) or a second conversion within the sample period whose
+/// noise is its own (`separate`). The loop answers the noise of what the law reads, and an
+/// identifier that regresses on that same noise is biased by the answer (docs/identification.md).
+enum class EhssIdentifierReading { shared, separate };
+
 /// The modular design's tuning (`modular`, sampled runs): a backstepping law with the estimates
 /// as inputs and nonlinear damping, a least-squares identifier of the plant's parameters
 /// (ParameterIdentifier) at the sample rate, and optionally the robust design's Kalman filter on
@@ -85,6 +91,8 @@ struct EhssModularTuning {
   /// A sample whose measured spool position is within this fraction of the stroke limit (or
   /// whose command was at its limit) is not used for identification (0..1).
   double saturation_margin = 0.02;
+  /// The identifier's reading of the sensors (EhssIdentifierReading).
+  EhssIdentifierReading identifier_reading = EhssIdentifierReading::shared;
 };
 
 /// What the modular design's law reads as the parameters: the identifier's estimates, or the

@@ -86,6 +86,18 @@ class MeasurementModel {
 
   const Options& options() const { return options_; }
 
+  /// The same sensors read once more: a model whose noise comes from a stream of its own (its
+  /// seed is the SplitMix64 hash of this one's), as a second conversion of each sensor within
+  /// the sample period is, given noise that is white at that rate.
+  MeasurementModel second_conversion() const {
+    Options second = options_;
+    std::uint64_t z = options_.seed + 0x9E3779B97F4A7C15ull;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    second.seed = z ^ (z >> 31);
+    return MeasurementModel(second);
+  }
+
  private:
   Options options_;
   PortableNormal normal_;

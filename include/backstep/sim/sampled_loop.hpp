@@ -16,6 +16,7 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -55,6 +56,12 @@ struct SampledDataOptions {
   int arkode_order = 5;  ///< 2..5, or 0 for ARKODE's default (4)
   /// The states' names in messages ("the load pressure P_L"), one per state; empty: x1..xn.
   std::vector<std::string> state_names;
+  /// Read the sensors twice per sample, the second time with noise of its own
+  /// (MeasurementModel::second_conversion), and hand the controller both readings:
+  /// sample(t, reading, second_reading). A controller that learns from its readings can then
+  /// learn from noise its own commands have not answered (SampledModularController's
+  /// identifier). The loop refuses a controller without that overload.
+  bool second_reading = false;
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const {
@@ -135,6 +142,13 @@ class PiecewiseIntegrator {
 
 namespace detail {
 template <class Controller, class StateVector, class = void>
+struct takes_second_reading : std::false_type {};
+template <class Controller, class StateVector>
+struct takes_second_reading<Controller, StateVector,
+                            std::void_t<decltype(std::declval<Controller&>().sample(
+                                0.0, std::declval<const StateVector&>(), std::declval<const StateVector&>()))>>
+    : std::true_type {};
+template <class Controller, class StateVector, class = void>
 struct has_dissipation_rate : std::false_type {};
 template <class Controller, class StateVector>
 struct has_dissipation_rate<Controller, StateVector,
@@ -144,7 +158,9 @@ struct has_dissipation_rate<Controller, StateVector,
 
 /// `DiscreteController`: `double sample(double t, const StateVector& measured)` (called once per
 /// sample, in order; may keep state, e.g. SampledTuningController's estimates), and optionally
-/// `double dissipation_rate(double t, const StateVector& x) const` (the integrand of Q).
+/// `double dissipation_rate(double t, const StateVector& x) const` (the integrand of Q) and
+/// `double sample(double t, const StateVector& measured, const StateVector& second_reading)`
+/// (called instead when SampledDataOptions::second_reading is set).
 /// `PlantField`: callable ẋ = f(x, u) in the controller's coordinates.
 template <class DiscreteController, class PlantField, int N>
 class SampledDataLoop {
@@ -178,6 +194,12 @@ class SampledDataLoop {
     options_.validate();
     if (!(state_limit_.array() > 0.0).all())
       throw std::invalid_argument("SampledDataLoop: state limits must be positive");
+    if (options_.second_reading) {
+      if (!kTakesSecondReading)
+        throw std::invalid_argument(
+            "SampledDataLoop: second_reading is set, but the controller has no sample(t, reading, second_reading)");
+      second_measurement_.emplace(measurement_.second_conversion());
+    }
     checks::require_all_or_no_names(options_.state_names, n, "SampledDataLoop: state_names");
   }
 
@@ -299,14 +321,23 @@ class SampledDataLoop {
       }
     }
     snapshot.measured = measurement_.measure(x);
-    const double computed = controller_.sample(t, snapshot.measured);
+    double computed;
+    if constexpr (kTakesSecondReading) {
+      computed = second_measurement_ ? controller_.sample(t, snapshot.measured, second_measurement_->measure(x))
+                                     : controller_.sample(t, snapshot.measured);
+    } else {
+      computed = controller_.sample(t, snapshot.measured);
+    }
     hold.push(t, computed);
     snapshot.computed_command = computed;
   }
 
+  static constexpr bool kTakesSecondReading = detail::takes_second_reading<DiscreteController, StateVector>::value;
+
   DiscreteController controller_;
   PlantField plant_field_;
   MeasurementModel<n> measurement_;
+  std::optional<MeasurementModel<n>> second_measurement_;  // when options_.second_reading
   SampledDataOptions options_;
   StateVector state_limit_;
 };

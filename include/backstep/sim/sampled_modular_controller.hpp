@@ -84,9 +84,15 @@ class SampledModularController {
 
   /// The sample at t_k: the identifier takes the measurement with the command applied since
   /// t_{k−1}, then the law computes u with the new estimates. Returns u.
-  double sample(double t, const StateVector& measured) {
+  double sample(double t, const StateVector& measured) { return sample(t, measured, measured); }
+  /// The same with a second reading of the sensors, whose noise is its own
+  /// (SampledDataOptions::second_reading): the identifier regresses on `identifier_reading`, the
+  /// filter and the law read `measured`. The loop answers the noise of what the law reads; an
+  /// identifier regressing on that same noise finds the answer correlated with its regressors'
+  /// errors, which the bias compensation assumes they are not (docs/identification.md).
+  double sample(double t, const StateVector& measured, const StateVector& identifier_reading) {
     const double applied = hold_.applied();  // over the period that ends now
-    identifier_.update(measured, applied, period_, informative(measured));
+    identifier_.update(identifier_reading, applied, period_, informative(identifier_reading));
     adopt_estimates();
     const StateVector& state = filter_ ? filter_->correct(measured) : measured;
     controller_.evaluate(state, theta_hat_, rho_hat_, t, last_);
