@@ -725,6 +725,44 @@ TEST_F(EhssSimCli, IdentifyRecoversTheRigFromItsLoggedMeasurements) {
   EXPECT_EQ(run("--scenario identified.toml --print-scenario", folder_).exit_code, 0);
 }
 
+// With --identifier-reading separate the trace holds the identifier's own reading (*_meas2),
+// and identify reads those columns: the same estimates as a plain log of them. On this seed the
+// log of the one, shared reading puts b2 six of its σ low (0.44 ± 0.075 against 0.889); the
+// identifier's own reading holds it within 3σ.
+TEST_F(EhssSimCli, IdentifyReadsTheIdentifiersOwnReadingWhereTheTraceHasIt) {
+  ASSERT_EQ(run("--case sine --design modular --sample-rate 5000 --noise on --seed 47 --output-step 0.0002 "
+                "--identifier-reading separate --out log.csv", folder_).exit_code, 0);
+  const std::vector<std::string> lines = lines_of(read_file(folder_ / "log.csv"));
+  ASSERT_GT(lines.size(), 1000u);
+  // The same rows as a drive's log of the second reading: t, u, x_L, P_L, x_v.
+  const std::vector<std::string> header = fields_of(lines[0]);
+  auto index = [&](const std::string& name) {
+    const auto found = std::find(header.begin(), header.end(), name);
+    EXPECT_NE(found, header.end()) << name;
+    return static_cast<std::size_t>(found - header.begin());
+  };
+  const std::size_t columns[] = {index("t"), index("u"), index("x_L_meas2"), index("P_L_meas2"), index("x_v_meas2")};
+  std::string plain = "t,u,x_L,P_L,x_v\n";
+  for (std::size_t k = 1; k < lines.size(); ++k) {
+    if (lines[k].empty() || lines[k][0] == '#') continue;
+    const std::vector<std::string> fields = fields_of(lines[k]);
+    ASSERT_EQ(fields.size(), header.size()) << "line " << k + 1;
+    for (std::size_t c = 0; c < 5; ++c) plain += fields[columns[c]] + (c < 4 ? "," : "\n");
+  }
+  write_file(folder_ / "plain.csv", plain);
+  const Result from_trace = run("identify --log log.csv", folder_);
+  const Result from_plain = run("identify --log plain.csv", folder_);
+  ASSERT_EQ(from_trace.exit_code, 0) << from_trace.err;
+  ASSERT_EQ(from_plain.exit_code, 0) << from_plain.err;
+  const Eigen::Vector3d truth = rig_b();
+  const char* names[] = {"b2", "b3", "b5"};
+  for (int j = 0; j < 3; ++j) {
+    const auto [estimate, sd] = identified(from_trace.out, names[j]);
+    EXPECT_EQ(identified(from_plain.out, names[j]), std::make_pair(estimate, sd)) << names[j];
+    EXPECT_LE(std::abs(estimate - truth(j)), 3.0 * sd) << names[j] << " = " << estimate << " ± " << sd;
+  }
+}
+
 // A commissioning sine that accelerates the load (5 mm at 40 rad/s, 8 m/s²) identifies b2 from
 // the log as well: b2 and b5 within 3σ with σ of 1–2 % and below 1 %; b3 keeps its prior's σ (a
 // sine does not excite the flow gain apart from the pressure) and its truth lies within it.

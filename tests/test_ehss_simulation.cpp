@@ -697,6 +697,34 @@ TEST(EhssIdentification, AFasterSineIdentifiesTheLoadsMass) {
   EXPECT_TRUE(found);
 }
 
+// The trace of a run with a separate identifier reading holds that reading (x_L_meas2, ...):
+// a reading of the same state as *_meas, with noise of its own; a shared run has no such column.
+TEST(EhssIdentification, TheTraceHoldsTheIdentifiersOwnReading) {
+  EhssScenario s = modular_on_drive_sensors(EhssCase::sine, 5e3, true);
+  s.simulation.duration_s = 0.2;
+  s.simulation.output_step_s = 2e-4;
+  MemoryTrace shared;
+  ASSERT_TRUE(run_ehss_simulation(s, shared).outcome.completed);
+  EXPECT_THROW(shared.column("P_L_meas2"), std::exception);
+  s.modular.identifier_reading = EhssIdentifierReading::separate;
+  MemoryTrace separate;
+  ASSERT_TRUE(run_ehss_simulation(s, separate).outcome.completed);
+  EXPECT_THROW(separate.column("v_L_meas2"), std::exception) << "v_L has no sensor";
+  const std::size_t p = separate.column("P_L"), first = separate.column("P_L_meas"),
+                    second = separate.column("P_L_meas2");
+  const double sigma_pa = 1e-3 * s.controller_nominal.supply_pressure_pa;  // the default noise (docs/cli.md)
+  double sum_squares = 0.0;
+  std::size_t rows = 0, differing = 0;
+  for (const auto& row : separate.rows()) {
+    if (row[separate.column("t")] == 0.0) continue;
+    sum_squares += (row[second] - row[p]) * (row[second] - row[p]);
+    differing += row[second] != row[first] ? 1 : 0;
+    ++rows;
+  }
+  EXPECT_EQ(differing, rows);
+  EXPECT_NEAR(std::sqrt(sum_squares / static_cast<double>(rows)) / sigma_pa, 1.0, 0.15);
+}
+
 // On the thesis' sine the loop moves the true pressure in answer to the sensor's noise, and an
 // identifier that regresses on the reading the law answered finds that motion correlated with
 // its regressor's errors: on these seeds b̂2 slides to about half the truth with a σ that does

@@ -116,9 +116,11 @@ EhssLog read_ehss_log(const std::string& path) {
     }
   }
   if (header.empty()) throw EhssLogError(path + ": empty: a log needs a header line naming t, u, x_L, P_L, x_v");
-  const bool trace = std::find(header.begin(), header.end(), "x_L_meas") != header.end();
-  const std::array<std::string, 5> wanted{"t", "u", trace ? "x_L_meas" : "x_L", trace ? "P_L_meas" : "P_L",
-                                          trace ? "x_v_meas" : "x_v"};
+  // An ehss_sim trace: the identifier's own reading where it had one (identifier_reading =
+  // separate), else the one reading.
+  auto has = [&](const char* name) { return std::find(header.begin(), header.end(), name) != header.end(); };
+  const std::string suffix = has("x_L_meas2") ? "_meas2" : has("x_L_meas") ? "_meas" : "";
+  const std::array<std::string, 5> wanted{"t", "u", "x_L" + suffix, "P_L" + suffix, "x_v" + suffix};
   std::array<std::size_t, 5> column{};
   for (std::size_t c = 0; c < wanted.size(); ++c) {
     const auto found = std::find(header.begin(), header.end(), wanted[c]);

@@ -59,6 +59,9 @@ EhssRunResult run_sampled_dsp(const RunParts& parts, const Controller& controlle
     const std::size_t next = write_sampled_columns(writer.row(), k, model.spool_command_m(snapshot.computed_command),
                                                    model.to_physical(snapshot.measured), sampled.sensors());
     write_identification(held, writer.row().begin() + static_cast<std::ptrdiff_t>(next));
+    if (sampled.options.second_reading)
+      write_measured_states(writer.row(), next + ehss_modular_columns().size(),
+                            model.to_physical(snapshot.second_measured), sampled.sensors());
     writer.finish(snapshot.t, u_m);
     // The modular design's law with the estimates of this moment held: its modes and the
     // largest sample period at which it stays stable (the identifier is stable at any period).

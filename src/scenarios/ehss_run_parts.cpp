@@ -118,6 +118,8 @@ TraceParts trace_parts(const EhssScenario& s) {
     for (const std::string& column : ehss_sampled_columns(s.sampling.sensors)) columns.push_back(column);
     if (runs_modular(s))
       for (const std::string& column : ehss_modular_columns()) columns.push_back(column);
+    if (identifier_reads_separately(s))
+      for (const std::string& column : ehss_second_reading_columns(s.sampling.sensors)) columns.push_back(column);
   }
   const double loop_limit_m = loop_command_limit_m(s);
   return TraceParts{std::move(columns),
@@ -148,8 +150,7 @@ RunParts assemble_run(const EhssScenario& s) {
                                  sampled_state_limit(s, model)});
   ControllerParts controller = controller_parts(s, model);
   // Only an identifier reads the second conversion; the law always reads the first.
-  if (sampled && controller.identifier && s.modular.identifier_reading == EhssIdentifierReading::separate)
-    sampled->options.second_reading = true;
+  if (sampled && controller.identifier && identifier_reads_separately(s)) sampled->options.second_reading = true;
   return RunParts{model,
                   model_reference(s, model.scaling().length_m),
                   RigParts{make_plant(s), model.parameters_of(s.plant_parameters), s.plant_parameters.supply_pressure_pa},

@@ -47,8 +47,13 @@ std::size_t write_plant_columns(std::vector<double>& row, double t, double refer
 std::size_t write_sampled_columns(std::vector<double>& row, std::size_t k, double u_computed_m,
                                   const ehss::PhysicalState& measured, const std::array<bool, 5>& sensors) {
   row[k++] = u_computed_m;
+  return write_measured_states(row, k, measured, sensors);
+}
+
+std::size_t write_measured_states(std::vector<double>& row, std::size_t k, const ehss::PhysicalState& reading,
+                                  const std::array<bool, 5>& sensors) {
   for (int i = 0; i < 5; ++i)
-    if (sensors[i]) row[k++] = measured(i);
+    if (sensors[i]) row[k++] = reading(i);
   return k;
 }
 

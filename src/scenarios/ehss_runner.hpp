@@ -58,6 +58,10 @@ std::size_t write_plant_columns(std::vector<double>& row, double t, double refer
 /// The sampled columns: u_computed, then the measured states in SI. Returns the next column.
 std::size_t write_sampled_columns(std::vector<double>& row, std::size_t k, double u_computed_m,
                                   const ehss::PhysicalState& measured, const std::array<bool, 5>& sensors);
+/// A reading of the measured states in SI from column k (the identifier's second reading).
+/// Returns the next column.
+std::size_t write_measured_states(std::vector<double>& row, std::size_t k, const ehss::PhysicalState& reading,
+                                  const std::array<bool, 5>& sensors);
 
 template <class Dsp, class = void>
 struct has_identifier : std::false_type {};

@@ -170,6 +170,13 @@ std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors
   return columns;
 }
 
+std::vector<std::string> ehss_second_reading_columns(const std::array<bool, 5>& sensors) {
+  std::vector<std::string> columns;
+  for (int i = 0; i < 5; ++i)
+    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + "_meas2");
+  return columns;
+}
+
 std::vector<std::string> ehss_modular_columns() {
   return {"theta1_sd", "theta2_sd", "theta3_sd", "theta4_sd", "theta5_sd", "theta6_sd",
           "b2_sd", "b3_sd", "b5_sd", "b5_hat"};

@@ -69,5 +69,8 @@ std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors
 /// What the modular design adds: the σ of each identified parameter (theta1_sd ... b5_sd) and
 /// b5_hat (1/rho5_hat).
 std::vector<std::string> ehss_modular_columns();
+/// What it adds after those with controller.modular.identifier_reading = "separate": the
+/// identifier's own reading of the measured states (x_L_meas2, ... v_v_meas2).
+std::vector<std::string> ehss_second_reading_columns(const std::array<bool, 5>& sensors = kEveryEhssSensor);
 
 }  // namespace backstep::scenarios

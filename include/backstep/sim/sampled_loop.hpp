@@ -178,6 +178,8 @@ class SampledDataLoop {
     double applied_command = 0.0;        ///< held, delayed, limited
     double computed_command = 0.0;       ///< what the last sample computed
     StateVector measured = StateVector::Zero();  ///< what the last sample read
+    /// Its second reading (SampledDataOptions::second_reading); NaN without one.
+    StateVector second_measured = StateVector::Constant(std::numeric_limits<double>::quiet_NaN());
   };
 
   /// `state_limit`: the run fails when |x_i| exceeds limit_i at a sample (a diverging loop is
@@ -323,8 +325,12 @@ class SampledDataLoop {
     snapshot.measured = measurement_.measure(x);
     double computed;
     if constexpr (kTakesSecondReading) {
-      computed = second_measurement_ ? controller_.sample(t, snapshot.measured, second_measurement_->measure(x))
-                                     : controller_.sample(t, snapshot.measured);
+      if (second_measurement_) {
+        snapshot.second_measured = second_measurement_->measure(x);
+        computed = controller_.sample(t, snapshot.measured, snapshot.second_measured);
+      } else {
+        computed = controller_.sample(t, snapshot.measured);
+      }
     } else {
       computed = controller_.sample(t, snapshot.measured);
     }
