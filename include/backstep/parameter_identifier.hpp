@@ -325,16 +325,24 @@ class ParameterIdentifier {
     const StateMatrix& noise_b = noise_b_history_[age];
     const StateVector& at = previous_x_;  // the signal the regressors were evaluated at last
     const StepTerms& centre = step_terms_[last_terms_slot_];  // at (at, last_input_), by regress
-    StepTerms shifted;
     Eigen::Matrix<double, m, n> slopes[n];  // slopes[l].col(i) = ∂ψ_i/∂x̂_l
     StateVector known_slopes[n];            // known_slopes[l](i) = ∂k_i/∂x̂_l
+    std::array<double, n> probe;
+    for (int i = 0; i < n; ++i) probe[i] = at(i);
     for (int l = 0; l < n; ++l) {
-      StateVector probe = at;
-      probe(l) += 1e-6 * std::max(1.0, std::abs(at(l)));
-      const double per_step = 1.0 / (probe(l) - at(l));  // the step actually taken; one division
-      terms(probe, last_input_, shifted);
-      slopes[l] = (shifted.regressor - centre.regressor) * per_step;
-      known_slopes[l] = (shifted.known - centre.known) * per_step;
+      probe[l] = at(l) + 1e-6 * std::max(1.0, std::abs(at(l)));
+      const double per_step = 1.0 / (probe[l] - at(l));  // the step actually taken; one division
+      // β_i and φ_i read only x_0..x_i (strict_feedback.hpp), so x_l enters steps l − 1 onwards:
+      // the earlier steps' slopes are exact zeros, and their terms are not evaluated again.
+      for (int i = 0; i < n; ++i) {
+        if (i + 1 < l) {
+          slopes[l].col(i).setZero();
+          known_slopes[l](i) = 0.0;
+          continue;
+        }
+        step_slopes(i, probe, last_input_, centre, per_step, slopes[l].col(i), known_slopes[l](i));
+      }
+      probe[l] = at(l);
     }
     for (int i = 0; i < n; ++i) {
       const auto psi = filtered_regressor_.col(i);
@@ -588,18 +596,44 @@ class ParameterIdentifier {
   void terms(const StateVector& x, double u, StepTerms& out) const {
     std::array<double, n> xs{};
     for (int i = 0; i < n; ++i) xs[i] = x(i);
-    out.regressor.setZero();
-    for (int i = 0; i < n; ++i) {
-      const double next = i + 1 < n ? xs[i + 1] : u;
-      const double input = plant_.beta(i, xs) * next;
-      const std::array<double, p> phi = plant_.phi(i, xs);
-      for (int j = 0; j < p; ++j) out.regressor(j, i) = phi[j];
-      if (Structure::is_unknown(i)) {
-        out.known(i) = 0.0;
-        out.regressor(p + Structure::kRhoIndex[i], i) = input;
-      } else {
-        out.known(i) = input;
-      }
+    for (int i = 0; i < n; ++i) step_terms(i, xs, u, out);
+  }
+
+  // β_i x_{i+1} (x_n := u): k_i, or ψ_i's entry of b_i where b_i is unknown.
+  double input_term(int i, const std::array<double, n>& x, double u) const {
+    return plant_.beta(i, x) * (i + 1 < n ? x[i + 1] : u);
+  }
+
+  // Step i's k_i and ψ_i at (x, u): out.known(i) and out.regressor.col(i).
+  void step_terms(int i, const std::array<double, n>& x, double u, StepTerms& out) const {
+    const double input = input_term(i, x, u);
+    const std::array<double, p> phi = plant_.phi(i, x);
+    for (int j = 0; j < p; ++j) out.regressor(j, i) = phi[j];
+    out.regressor.col(i).template tail<r>().setZero();
+    if (Structure::is_unknown(i)) {
+      out.known(i) = 0.0;
+      out.regressor(p + Structure::kRhoIndex[i], i) = input;
+    } else {
+      out.known(i) = input;
+    }
+  }
+
+  // Step i's forward-difference slopes ∂ψ_i/∂x_l and ∂k_i/∂x_l: its terms at `probe` (x_l moved
+  // by 1/per_step) against `centre`'s at x, differenced as they are evaluated (no second
+  // StepTerms: storing one and reading it back as vectors stalls on store forwarding).
+  template <class Column>
+  void step_slopes(int i, const std::array<double, n>& probe, double u, const StepTerms& centre,
+                   double per_step, Column slope, double& known_slope) const {
+    const double input = input_term(i, probe, u);
+    const std::array<double, p> phi = plant_.phi(i, probe);
+    for (int j = 0; j < p; ++j) slope(j) = (phi[j] - centre.regressor(j, i)) * per_step;
+    slope.template tail<r>().setZero();
+    if (Structure::is_unknown(i)) {
+      const int row = p + Structure::kRhoIndex[i];
+      slope(row) = (input - centre.regressor(row, i)) * per_step;
+      known_slope = 0.0;
+    } else {
+      known_slope = (input - centre.known(i)) * per_step;
     }
   }
 
