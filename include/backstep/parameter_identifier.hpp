@@ -596,26 +596,23 @@ class ParameterIdentifier {
   void terms(const StateVector& x, double u, StepTerms& out) const {
     std::array<double, n> xs{};
     for (int i = 0; i < n; ++i) xs[i] = x(i);
-    for (int i = 0; i < n; ++i) step_terms(i, xs, u, out);
+    out.regressor.setZero();
+    for (int i = 0; i < n; ++i) {
+      const double input = input_term(i, xs, u);
+      const std::array<double, p> phi = plant_.phi(i, xs);
+      for (int j = 0; j < p; ++j) out.regressor(j, i) = phi[j];
+      if (Structure::is_unknown(i)) {
+        out.known(i) = 0.0;
+        out.regressor(p + Structure::kRhoIndex[i], i) = input;
+      } else {
+        out.known(i) = input;
+      }
+    }
   }
 
   // β_i x_{i+1} (x_n := u): k_i, or ψ_i's entry of b_i where b_i is unknown.
   double input_term(int i, const std::array<double, n>& x, double u) const {
     return plant_.beta(i, x) * (i + 1 < n ? x[i + 1] : u);
-  }
-
-  // Step i's k_i and ψ_i at (x, u): out.known(i) and out.regressor.col(i).
-  void step_terms(int i, const std::array<double, n>& x, double u, StepTerms& out) const {
-    const double input = input_term(i, x, u);
-    const std::array<double, p> phi = plant_.phi(i, x);
-    for (int j = 0; j < p; ++j) out.regressor(j, i) = phi[j];
-    out.regressor.col(i).template tail<r>().setZero();
-    if (Structure::is_unknown(i)) {
-      out.known(i) = 0.0;
-      out.regressor(p + Structure::kRhoIndex[i], i) = input;
-    } else {
-      out.known(i) = input;
-    }
   }
 
   // Step i's forward-difference slopes ∂ψ_i/∂x_l and ∂k_i/∂x_l: its terms at `probe` (x_l moved
