@@ -50,6 +50,8 @@ sim::SampledDataOptions make_sampled_options(const EhssScenario& s, const Contro
   options.state_names = {"the load position x_L (model units)", "the load velocity v_L (model units)",
                          "the load pressure P_L (model units; the limit is 95 % of P_s)",
                          "the spool position x_v (model units)", "the spool velocity v_v (model units)"};
+  // Only the identifier reads the second conversion; the law always reads the first.
+  options.second_reading = identifier_reads_separately(s);
   return options;
 }
 
@@ -148,13 +150,10 @@ RunParts assemble_run(const EhssScenario& s) {
   if (s.sampling.sampled())
     sampled.emplace(SampledParts{make_measurement(s, model), make_sampled_options(s, model),
                                  sampled_state_limit(s, model)});
-  ControllerParts controller = controller_parts(s, model);
-  // Only an identifier reads the second conversion; the law always reads the first.
-  if (sampled && controller.identifier && identifier_reads_separately(s)) sampled->options.second_reading = true;
   return RunParts{model,
                   model_reference(s, model.scaling().length_m),
                   RigParts{make_plant(s), model.parameters_of(s.plant_parameters), s.plant_parameters.supply_pressure_pa},
-                  std::move(controller),
+                  controller_parts(s, model),
                   std::move(sampled),
                   trace_parts(s),
                   s.simulation};

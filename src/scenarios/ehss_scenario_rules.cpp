@@ -163,18 +163,22 @@ const std::array<const char*, 5>& ehss_sensor_names() {
   return names;
 }
 
-std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors) {
-  std::vector<std::string> columns{"u_computed"};
+namespace {
+// The measured states' columns: each sensor's name with `suffix`, appended to `columns`.
+std::vector<std::string> measured_state_columns(std::vector<std::string> columns, const std::array<bool, 5>& sensors,
+                                                const char* suffix) {
   for (int i = 0; i < 5; ++i)
-    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + "_meas");
+    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + suffix);
   return columns;
+}
+}  // namespace
+
+std::vector<std::string> ehss_sampled_columns(const std::array<bool, 5>& sensors) {
+  return measured_state_columns({"u_computed"}, sensors, "_meas");
 }
 
 std::vector<std::string> ehss_second_reading_columns(const std::array<bool, 5>& sensors) {
-  std::vector<std::string> columns;
-  for (int i = 0; i < 5; ++i)
-    if (sensors[i]) columns.push_back(std::string(ehss_sensor_names()[i]) + "_meas2");
-  return columns;
+  return measured_state_columns({}, sensors, "_meas2");
 }
 
 std::vector<std::string> ehss_modular_columns() {
