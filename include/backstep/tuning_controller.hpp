@@ -161,23 +161,17 @@ class TuningFunctionController {
   /// controller in the message).
   static void check_estimates(const RhoVector& rho_hat, double t, const char* who) {
     const int i = first_step_without_its_sign<Plant>(rho_hat);
-    if (i < 0) return;
-    const int sign = Plant::coefficient_sign[i];
-    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) +
-                            " the estimate of 1/b_" + std::to_string(i + 1) + " is " +
-                            detail::number_text(rho_hat(Structure::kRhoIndex[i])) + "; it must have b_" +
-                            std::to_string(i + 1) + "'s known sign " + (sign > 0 ? "+" : "-"));
+    if (i >= 0) throw_sign_error(rho_hat, i, t, who);
   }
   /// Throws std::domain_error when u, dΘ̂/dt, dϱ̂/dt or z is not finite.
   static void check_result(const Output& out, double t, const char* who) {
-    if (std::isfinite(out.u) && out.theta_hat_dot.allFinite() && out.rho_hat_dot.allFinite() && out.z.allFinite())
-      return;
-    const char* what = !std::isfinite(out.u) ? "u" : !out.z.allFinite() ? "z" : !out.theta_hat_dot.allFinite()
-                                                                                 ? "dTheta_hat/dt"
-                                                                                 : "drho_hat/dt";
-    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) + " " + what +
-                            " is not finite (u = " + detail::number_text(out.u) +
-                            "): a gain, an estimate or the plant's beta_i(x), phi_i(x) is beyond what the law can take");
+    // Every step pays this check: independent tests joined without branches, one branch at the
+    // end (a sum of x − x would chain the tests' latencies), the message built out of line.
+    bool finite = std::isfinite(out.u);
+    for (int j = 0; j < q; ++j) finite &= std::isfinite(out.theta_hat_dot(j));
+    for (int k = 0; k < r; ++k) finite &= std::isfinite(out.rho_hat_dot(k));
+    for (int i = 0; i < n; ++i) finite &= std::isfinite(out.z(i));
+    if (!finite) throw_not_finite(out, t, who);
   }
   Output evaluate(const StateVector& x, const ThetaVector& theta_hat, const RhoVector& rho_hat,
                   double t) const {
@@ -223,6 +217,23 @@ class TuningFunctionController {
   }
 
  private:
+  [[noreturn]] BACKSTEP_NOINLINE static void throw_sign_error(const RhoVector& rho_hat, int i, double t,
+                                                              const char* who) {
+    const int sign = Plant::coefficient_sign[i];
+    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) +
+                            " the estimate of 1/b_" + std::to_string(i + 1) + " is " +
+                            detail::number_text(rho_hat(Structure::kRhoIndex[i])) + "; it must have b_" +
+                            std::to_string(i + 1) + "'s known sign " + (sign > 0 ? "+" : "-"));
+  }
+  [[noreturn]] BACKSTEP_NOINLINE static void throw_not_finite(const Output& out, double t, const char* who) {
+    const char* what = !std::isfinite(out.u) ? "u" : !out.z.allFinite() ? "z" : !out.theta_hat_dot.allFinite()
+                                                                                 ? "dTheta_hat/dt"
+                                                                                 : "drho_hat/dt";
+    throw std::domain_error(std::string(who) + "::evaluate: at t = " + detail::number_text(t) + " " + what +
+                            " is not finite (u = " + detail::number_text(out.u) +
+                            "): a gain, an estimate or the plant's beta_i(x), phi_i(x) is beyond what the law can take");
+  }
+
   // y_r, ..., y_r^(n) at the evaluation time: the reference enters only through these (closed
   // form where the reference has one), composed onto the duals in t at every depth.
   using ReferenceDerivatives = std::array<double, n + 1>;
