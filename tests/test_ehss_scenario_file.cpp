@@ -294,11 +294,25 @@ TEST(EhssScenarioFile, TheShippedScenariosAndTheDocsAreWhatTheWriterWrites) {
   EXPECT_EQ(contents_of(root + "/scenarios/thesis-rig.toml"), defaults);
   EXPECT_NE(contents_of(root + "/docs/scenario-files.md").find("```toml\n" + defaults + "```"), std::string::npos)
       << "docs/scenario-files.md: paste the output of ehss_sim --print-scenario";
-  for (const char* name : {"heavy-load.toml", "robust-5khz.toml"})
+  for (const char* name : {"heavy-load.toml", "robust-5khz.toml", "modular-5khz.toml", "modular-identify-5khz.toml"})
     EXPECT_NO_THROW(read_ehss_scenario_file(root + "/scenarios/" + name)) << name;
   const EhssScenarioFile heavy = read_ehss_scenario_file(root + "/scenarios/heavy-load.toml");
   EXPECT_EQ(heavy.scenario.plant_parameters.mass_kg, 6.6);
   EXPECT_EQ(heavy.scenario.controller_nominal.mass_kg, 5.28);
+}
+
+// The shipped file is set_up_to_identify on the defaults of the modular design at 5 kHz with
+// the default noise: the setting has one source, and the file cannot drift from it.
+TEST(EhssScenarioFile, TheIdentifyingScenarioIsTheModularDesignSetUpToIdentify) {
+  const EhssScenarioFile file =
+      read_ehss_scenario_file(std::string(BACKSTEP_SOURCE_DIR) + "/scenarios/modular-identify-5khz.toml");
+  EhssScenario expected = EhssScenario::defaults(EhssCase::step);
+  expected.design = EhssDesign::modular;
+  expected.sampling.sample_rate_hz = 5000.0;
+  expected.sampling.noise = true;
+  set_up_to_identify(expected);
+  expect_same_scenario(file.scenario, expected);
+  EXPECT_EQ(file.scenario.modular.identifier_reading, expected.modular.identifier_reading);
 }
 
 }  // namespace

@@ -138,6 +138,74 @@ TEST(EhssStudy, RobustnessRunsSampledDrawsOnTheSamePlants) {
   }
 }
 
+// The rig study runs the modular design set up to identify beside each adapting run, on the same
+// plant and sensor seed, adapting and as the oracle with the same filter; the names stay unique.
+TEST(EhssRigStudy, RunsTheSetUpToIdentifyBesideEachAdaptingRun) {
+  const auto runs = rig_study_runs(3, 20261213, 0.2);
+  std::set<std::string> names;
+  for (const StudyRun& run : runs) EXPECT_TRUE(names.insert(run.name).second) << run.name;
+  int identifying = 0, their_oracles = 0;
+  for (const StudyRun& run : runs) {
+    if (run.controller != "identifying" && run.controller != "identifying-oracle") continue;
+    const bool oracle = run.controller == "identifying-oracle";
+    (oracle ? their_oracles : identifying) += 1;
+    EhssScenario expected = run.scenario;
+    set_up_to_identify(expected);
+    EXPECT_EQ(run.scenario.modular.identifier_reading, EhssIdentifierReading::separate) << run.name;
+    EXPECT_EQ(run.scenario.robust.process_noise, expected.robust.process_noise) << run.name;
+    EXPECT_EQ(run.scenario.estimates, oracle ? EhssEstimates::truth : EhssEstimates::identified) << run.name;
+    EXPECT_EQ(run.scenario.gamma, 1.0) << run.name;
+    const auto adapting = std::find_if(runs.begin(), runs.end(), [&](const StudyRun& r) {
+      return r.controller == "adaptive" && r.draw == run.draw &&
+             r.scenario.reference_case == run.scenario.reference_case &&
+             r.scenario.sampling.sample_rate_hz == run.scenario.sampling.sample_rate_hz;
+    });
+    ASSERT_NE(adapting, runs.end()) << run.name;
+    EXPECT_EQ(adapting->scenario.modular.identifier_reading, EhssIdentifierReading::shared);
+    EXPECT_NE(adapting->scenario.robust.process_noise, run.scenario.robust.process_noise);
+    EXPECT_EQ(adapting->scenario.plant_parameters.mass_kg, run.scenario.plant_parameters.mass_kg) << run.name;
+    EXPECT_EQ(adapting->scenario.sampling.seed, run.scenario.sampling.seed) << run.name;
+  }
+  EXPECT_EQ(identifying, 3 * 2 * 2);
+  EXPECT_EQ(their_oracles, 3 * 2 * 2);
+}
+
+// The run set up to identify on a far plant (draw 27: flow gain 0.8x, mass 0.82x Table 4.2's),
+// the 2 kHz sine: b2 is identified within 3σ, and the sine tracks at under half the error of the
+// same reading with the default filter, whose law answers the pressure sensor's noise
+// (docs/identification.md, "Identifying and tracking").
+TEST(EhssRigStudy, TheRunSetUpToIdentifyIdentifiesAFarPlantAndTracksItAt2kHz) {
+  const auto runs = rig_study_runs(28, 20261213, 0.2);
+  const auto found = std::find_if(runs.begin(), runs.end(), [](const StudyRun& r) {
+    return r.draw == 27 && r.controller == "identifying" && r.scenario.sampling.sample_rate_hz == 2000.0 &&
+           r.scenario.reference_case == EhssCase::sine;
+  });
+  ASSERT_NE(found, runs.end());
+  const EhssScenario& s = found->scenario;
+  ASSERT_EQ(s.modular.identifier_reading, EhssIdentifierReading::separate);
+  auto run = [](const EhssScenario& scenario) {
+    MemoryTrace trace;
+    const EhssRunResult r = run_ehss_simulation(scenario, trace);
+    EXPECT_TRUE(r.outcome.completed) << r.outcome.failure;
+    return r;
+  };
+  const EhssRunResult identifying = run(s);
+  bool b2_found = false;
+  for (const EhssEstimateSummary& e : identifying.estimates) {
+    EXPECT_FALSE(e.at_bound) << e.name;
+    if (e.name != "b2") continue;
+    b2_found = true;
+    EXPECT_LE(std::abs(e.value - e.truth), 3.0 * e.sd) << e.value << " ± " << e.sd << " for " << e.truth;
+  }
+  EXPECT_TRUE(b2_found);
+  EhssScenario default_filter = s;
+  default_filter.robust.process_noise = EhssScenario::defaults(EhssCase::sine).robust.process_noise;
+  ASSERT_NE(default_filter.robust.process_noise, s.robust.process_noise);
+  const EhssRunResult answering_the_noise = run(default_filter);
+  EXPECT_LT(identifying.max_abs_error_m, 0.5 * answering_the_noise.max_abs_error_m)
+      << identifying.max_abs_error_m << " m against " << answering_the_noise.max_abs_error_m << " m";
+}
+
 // Draw 99 of the rig study's plants, the 2 kHz step: the compensated information along b2 is
 // negative for its first 70 samples (the P_L sensor's noise subtracted exceeds what the step's
 // start holds) while the data's pull accumulates noise. A shrink that ignored the pull's own

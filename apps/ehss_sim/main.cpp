@@ -537,9 +537,10 @@ CLI::App* add_study_command(CLI::App& app, StudyCommand& study) {
   study_app->add_flag("--skip-sampled", study.skip_sampled,
                       "Leave out the sampled-data and noise-scale parts (a quick check of the rest)");
   study_app->add_flag("--rig", study.rig,
-                      "Only the study of the rig as a drive has it: the modular design (adapting, γ = 0, the oracle) "
-                      "and PID on --draws plants at 5 and 2 kHz with sensors x_L, P_L, x_v, and the sensor sets at "
-                      "1-10 kHz (rig.csv, rig.md, sensors.md)");
+                      "Only the study of the rig as a drive has it: the modular design (adapting, γ = 0, the oracle; "
+                      "set up to identify, adapting and as that filter's oracle) and PID on --draws plants at 5 and "
+                      "2 kHz with sensors x_L, P_L, x_v, and the sensor sets at 1-10 kHz (rig.csv, rig.md, "
+                      "sensors.md)");
   study_app->add_flag("--long", study.long_study,
                       "The long study: sample rates 1, 2, 5, 10, 20, 50, 100 kHz (default 1, 5, 20) and 100 "
                       "sampled robustness draws");

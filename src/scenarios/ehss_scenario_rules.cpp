@@ -196,6 +196,11 @@ std::vector<std::string> ehss_pid_trace_columns() {
 
 EhssScenario EhssScenario::defaults(EhssCase reference_case) { return make_defaults(reference_case); }
 
+void set_up_to_identify(EhssScenario& scenario) {
+  scenario.modular.identifier_reading = EhssIdentifierReading::separate;
+  scenario.robust.process_noise[2] = 0.01;
+}
+
 std::optional<EhssScenarioProblem> find_ehss_scenario_problem(const EhssScenario& scenario) {
   return first_problem(scenario);
 }

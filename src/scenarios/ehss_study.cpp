@@ -178,18 +178,26 @@ std::vector<StudyRun> robustness_runs(int draws, std::uint64_t seed, double spre
 
 std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double spread) {
   std::vector<StudyRun> runs;
-  // The modular design adapting, frozen and as the oracle, and PID, as a drive runs them.
+  // The modular design adapting, frozen and as the oracle; set up to identify (set_up_to_identify),
+  // adapting and as that filter's oracle; and PID; as a drive runs them.
   auto drive_run = [](EhssCase c, const std::string& group, const std::string& setting, double rate_hz,
                       const std::string& suffix) {
     const bool pid = setting == "pid";
-    StudyRun run = make_design_run(c, group, pid ? "pid" : setting == "adaptive" ? "adaptive" : "non-adaptive",
+    const bool oracle = setting == "oracle" || setting == "identifying-oracle";
+    const bool identifying = setting == "identifying" || setting == "identifying-oracle";
+    const bool adapting = setting == "adaptive" || setting == "identifying";
+    StudyRun run = make_design_run(c, group, pid ? "pid" : adapting ? "adaptive" : "non-adaptive",
                                    pid ? EhssDesign::thesis : EhssDesign::modular, suffix);
-    if (setting == "oracle") {
-      run.controller = "oracle";
+    if (oracle) {
       run.scenario.gamma = 1.0;
       run.scenario.estimates = EhssEstimates::truth;
       run.name += "_oracle";
     }
+    if (identifying) {
+      set_up_to_identify(run.scenario);
+      run.name += "_identifying";
+    }
+    run.controller = setting;
     run.scenario.sampling.sample_rate_hz = rate_hz;
     run.scenario.sampling.noise = true;
     run.keep_trace = false;
@@ -200,7 +208,7 @@ std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double sprea
     const ehss::PhysicalParameters plant = perturbed(rng, spread);
     for (EhssCase c : {EhssCase::step, EhssCase::sine})
       for (double rate : {5e3, 2e3})
-        for (const char* setting : {"adaptive", "non-adaptive", "oracle", "pid"}) {
+        for (const char* setting : {"adaptive", "non-adaptive", "oracle", "identifying", "identifying-oracle", "pid"}) {
           char suffix[48];
           std::snprintf(suffix, sizeof suffix, "_rig_%gkHz_draw%03d", rate / 1e3, draw);
           StudyRun run = drive_run(c, "rig", setting, rate, suffix);

@@ -3,6 +3,7 @@
 #include "backstep/scenarios/ehss_study.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -170,21 +171,29 @@ void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::f
       const std::vector<double>& values = sine ? found->second.rms_after_2s : found->second.max_errors;
       return values.empty() ? std::nan("") : sim::quantile(values, 0.5);
     };
-    for (const char* controller : {"adaptive", "non-adaptive", "oracle", "pid"}) {
+    // Each row with its label and the oracle it is measured against (the same filter's).
+    const std::array<std::array<const char*, 3>, 6> rows{{{"adaptive", "modular", "oracle"},
+                                                          {"non-adaptive", "modular, γ = 0", "oracle"},
+                                                          {"oracle", "oracle", "oracle"},
+                                                          {"identifying", "modular, set up to identify", "identifying-oracle"},
+                                                          {"identifying-oracle", "oracle, that filter", "identifying-oracle"},
+                                                          {"pid", "pid", "oracle"}}};
+    for (const auto& [controller, label, oracle] : rows) {
       const auto found = cells.find(controller);
       if (found == cells.end()) continue;
       const Cell& cell = found->second;
       const double median = median_of(controller);
-      out << "| " << key.first << " | " << format_number(key.second / 1e3) << " kHz | "
-          << (std::string(controller) == "non-adaptive" ? "modular, γ = 0" : std::string(controller) == "adaptive" ? "modular" : controller)
+      out << "| " << key.first << " | " << format_number(key.second / 1e3) << " kHz | " << label
           << " | " << cell.draws << " | " << cell.failures << " | "
           << (cell.max_errors.empty() ? "" : number3(sim::quantile(cell.max_errors, 0.5))) << " | "
           << (cell.max_errors.empty() ? "" : number3(sim::quantile(cell.max_errors, 1.0))) << " | "
           << (cell.rms_after_2s.empty() ? "" : number3(sim::quantile(cell.rms_after_2s, 0.5))) << " | "
-          << number3(median / median_of("non-adaptive")) << " | " << number3(median / median_of("oracle")) << " |\n";
+          << number3(median / median_of("non-adaptive")) << " | " << number3(median / median_of(oracle)) << " |\n";
     }
   }
-  out << "\nRatios compare the medians of max |e| (step) or of RMS e over t ≥ 2 s (sine).\n";
+  out << "\nRatios compare the medians of max |e| (step) or of RMS e over t ≥ 2 s (sine). The rows set up to "
+         "identify (the identifier's own reading, a filter trusting its pressure model) are measured against "
+         "the oracle with that filter.\n";
   sim::write_file_atomically(path, out.str());
 }
 

@@ -74,6 +74,14 @@ struct EhssScenario {
   static EhssScenario defaults(EhssCase reference_case);
 };
 
+/// Sets the modular design up to identify the rig while it tracks: the identifier regresses on a
+/// second conversion of each sensor (EhssIdentifierReading::separate), and the Kalman filter's
+/// model-error intensity for P_L is 0.01 per-unit² per s instead of 1, so that the law answers
+/// less of the pressure sensor's noise (docs/identification.md, "Identifying and tracking").
+/// Needs a drive that converts each sensor twice per control period; leaves every other field.
+/// scenarios/modular-identify-5khz.toml is this on the defaults, modular at 5 kHz with noise.
+void set_up_to_identify(EhssScenario& scenario);
+
 /// What is wrong with a scenario: the field, named as in a scenario file ("plant.mass_kg",
 /// "controller.c", "sampling.noise", "simulation.cvode.max_order"), and why.
 struct EhssScenarioProblem {
