@@ -13,6 +13,7 @@
 #include "backstep/scenarios/ehss_closed_loop.hpp"
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
+#include "ehss_estimate_checks.hpp"
 
 namespace backstep::scenarios {
 using namespace backstep::sim;
@@ -686,15 +687,10 @@ TEST(EhssIdentification, AFasterSineIdentifiesTheLoadsMass) {
   const std::size_t t = trace.column("t"), y_r = trace.column("y_r");
   for (const auto& row : trace.rows()) ASSERT_NEAR(row[y_r], 0.005 * std::sin(40.0 * row[t]), 1e-12) << row[t];
   EXPECT_LE(r.max_abs_error_m, 2e-3);
-  bool found = false;
-  for (const EhssEstimateSummary& e : r.estimates) {
-    EXPECT_FALSE(e.at_bound) << e.name;
-    if (e.name != "b2") continue;
-    found = true;
-    EXPECT_LE(std::abs(e.value - e.truth), 3.0 * e.sd) << e.value << " ± " << e.sd << " for " << e.truth;
-    EXPECT_LE(e.sd, 0.03 * e.truth);
-  }
-  EXPECT_TRUE(found);
+  test::expect_identified_within_3_sigma(r.estimates, "b2");
+  const EhssEstimateSummary* b2 = test::find_estimate(r.estimates, "b2");
+  ASSERT_NE(b2, nullptr);
+  EXPECT_LE(b2->sd, 0.03 * b2->truth);
 }
 
 // The trace of a run with a separate identifier reading holds that reading (x_L_meas2, ...):
@@ -741,10 +737,12 @@ TEST(EhssIdentification, ASecondReadingForTheIdentifierMakesTheThesisSinesB2Hone
       MemoryTrace trace;
       const EhssRunResult r = run_ehss_simulation(s, trace);
       EXPECT_TRUE(r.outcome.completed) << r.outcome.failure;
-      for (const EhssEstimateSummary& e : r.estimates)
-        if (e.name == "b2") return (e.value - e.truth) / e.sd;
-      ADD_FAILURE() << "no b2 estimate";
-      return 0.0;
+      const EhssEstimateSummary* b2 = test::find_estimate(r.estimates, "b2");
+      if (b2 == nullptr) {
+        ADD_FAILURE() << "no b2 estimate";
+        return 0.0;
+      }
+      return (b2->value - b2->truth) / b2->sd;
     };
     const double shared = b2_error_in_sigmas(EhssIdentifierReading::shared);
     const double separate = b2_error_in_sigmas(EhssIdentifierReading::separate);

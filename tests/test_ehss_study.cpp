@@ -14,6 +14,7 @@
 
 #include "backstep/scenarios/ehss_simulation.hpp"
 #include "backstep/sim/trace.hpp"
+#include "ehss_estimate_checks.hpp"
 
 namespace backstep::scenarios {
 using namespace backstep::sim;
@@ -190,14 +191,7 @@ TEST(EhssRigStudy, TheRunSetUpToIdentifyIdentifiesAFarPlantAndTracksItAt2kHz) {
     return r;
   };
   const EhssRunResult identifying = run(s);
-  bool b2_found = false;
-  for (const EhssEstimateSummary& e : identifying.estimates) {
-    EXPECT_FALSE(e.at_bound) << e.name;
-    if (e.name != "b2") continue;
-    b2_found = true;
-    EXPECT_LE(std::abs(e.value - e.truth), 3.0 * e.sd) << e.value << " ± " << e.sd << " for " << e.truth;
-  }
-  EXPECT_TRUE(b2_found);
+  test::expect_identified_within_3_sigma(identifying.estimates, "b2");
   EhssScenario default_filter = s;
   default_filter.robust.process_noise = EhssScenario::defaults(EhssCase::sine).robust.process_noise;
   ASSERT_NE(default_filter.robust.process_noise, s.robust.process_noise);
@@ -222,9 +216,9 @@ TEST(EhssRigStudy, NoiseInTheDatasPullDoesNotSwingTheEstimatesAsTheirInformation
   MemoryTrace trace;
   const EhssRunResult r = run_ehss_simulation(found->scenario, trace);
   ASSERT_TRUE(r.outcome.completed) << r.outcome.failure;
-  double truth = 0.0;
-  for (const EhssEstimateSummary& e : r.estimates)
-    if (e.name == "b2") truth = e.truth;
+  const EhssEstimateSummary* b2_estimate = test::find_estimate(r.estimates, "b2");
+  ASSERT_NE(b2_estimate, nullptr);
+  const double truth = b2_estimate->truth;
   ASSERT_GT(truth, 0.0);
   const std::size_t t = trace.column("t"), b2 = trace.column("b2_hat");
   double farthest = 0.0;  // over the first 0.2 s, relative to the truth
