@@ -9,6 +9,7 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -169,6 +170,40 @@ TEST(EhssRigStudy, RunsTheSetUpToIdentifyBesideEachAdaptingRun) {
   }
   EXPECT_EQ(identifying, 3 * 2 * 2);
   EXPECT_EQ(their_oracles, 3 * 2 * 2);
+}
+
+// rig.md has a row for every setting the rig study runs, at each case and rate: a setting run but
+// left out of the table would lose its row without an error.
+TEST(EhssRigStudy, TheRigTableHasARowForEverySettingItRuns) {
+  namespace fs = std::filesystem;
+  std::vector<StudyRunResult> results;
+  std::set<std::tuple<EhssCase, double, std::string>> cells;
+  for (const StudyRun& run : rig_study_runs(2, 20261213, 0.2)) {
+    if (run.group != "rig") continue;
+    StudyRunResult r;
+    r.run = run;
+    r.result.outcome.completed = true;
+    r.result.max_abs_error_m = 1e-4 * (1 + run.draw);
+    r.result.rms_error_after_2s_m = 1e-5 * (1 + run.draw);
+    results.push_back(r);
+    cells.insert({run.scenario.reference_case, run.scenario.sampling.sample_rate_hz, run.controller});
+  }
+  EXPECT_EQ(cells.size(), 2u * 2u * 6u);
+  const fs::path path = fs::temp_directory_path() / "ehss_rig_table_test.md";
+  write_rig_markdown(results, path);
+  std::ifstream in(path);
+  std::string line;
+  std::size_t rows = 0, identifying = 0, their_oracle = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("| step |", 0) != 0 && line.rfind("| sine |", 0) != 0) continue;
+    ++rows;
+    identifying += line.find("| modular, set up to identify |") != std::string::npos;
+    their_oracle += line.find("| oracle, that filter |") != std::string::npos;
+  }
+  fs::remove(path);
+  EXPECT_EQ(rows, cells.size());
+  EXPECT_EQ(identifying, 4u);
+  EXPECT_EQ(their_oracle, 4u);
 }
 
 // The run set up to identify on a far plant (draw 27: flow gain 0.8x, mass 0.82x Table 4.2's),

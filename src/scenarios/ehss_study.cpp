@@ -208,10 +208,10 @@ std::vector<StudyRun> rig_study_runs(int draws, std::uint64_t seed, double sprea
     const ehss::PhysicalParameters plant = perturbed(rng, spread);
     for (EhssCase c : {EhssCase::step, EhssCase::sine})
       for (double rate : {5e3, 2e3})
-        for (const char* setting : {"adaptive", "non-adaptive", "oracle", "identifying", "identifying-oracle", "pid"}) {
+        for (const RigSetting& setting : kRigSettings) {
           char suffix[48];
           std::snprintf(suffix, sizeof suffix, "_rig_%gkHz_draw%03d", rate / 1e3, draw);
-          StudyRun run = drive_run(c, "rig", setting, rate, suffix);
+          StudyRun run = drive_run(c, "rig", setting.name, rate, suffix);
           run.scenario.plant_parameters = plant;
           run.scenario.sampling.seed = static_cast<std::uint64_t>(draw) + 1;
           run.draw = draw;

@@ -2,6 +2,7 @@
 // numbers are written. Private to src/scenarios/.
 #pragma once
 
+#include <array>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -27,5 +28,20 @@ inline int single_noisy_sensor(const EhssSampling& s) {
     if (s.noise_channel_scale[i] != 0.0) { noisy = i; ++count; }
   return count == 1 ? noisy : -1;
 }
+
+// The rig study's settings, in the order of its runs and of rig.md's rows: the name a run's
+// `controller` holds, the row's label, and the setting whose median the row is measured against
+// (the oracle with the same filter).
+struct RigSetting {
+  const char* name;
+  const char* label;
+  const char* oracle;
+};
+inline constexpr std::array<RigSetting, 6> kRigSettings{{{"adaptive", "modular", "oracle"},
+                                                         {"non-adaptive", "modular, γ = 0", "oracle"},
+                                                         {"oracle", "oracle", "oracle"},
+                                                         {"identifying", "modular, set up to identify", "identifying-oracle"},
+                                                         {"identifying-oracle", "oracle, that filter", "identifying-oracle"},
+                                                         {"pid", "pid", "oracle"}}};
 
 }  // namespace backstep::scenarios::study

@@ -3,7 +3,6 @@
 #include "backstep/scenarios/ehss_study.hpp"
 
 #include <algorithm>
-#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -171,14 +170,7 @@ void write_rig_markdown(const std::vector<StudyRunResult>& results, const std::f
       const std::vector<double>& values = sine ? found->second.rms_after_2s : found->second.max_errors;
       return values.empty() ? std::nan("") : sim::quantile(values, 0.5);
     };
-    // Each row with its label and the oracle it is measured against (the same filter's).
-    const std::array<std::array<const char*, 3>, 6> rows{{{"adaptive", "modular", "oracle"},
-                                                          {"non-adaptive", "modular, γ = 0", "oracle"},
-                                                          {"oracle", "oracle", "oracle"},
-                                                          {"identifying", "modular, set up to identify", "identifying-oracle"},
-                                                          {"identifying-oracle", "oracle, that filter", "identifying-oracle"},
-                                                          {"pid", "pid", "oracle"}}};
-    for (const auto& [controller, label, oracle] : rows) {
+    for (const auto& [controller, label, oracle] : kRigSettings) {
       const auto found = cells.find(controller);
       if (found == cells.end()) continue;
       const Cell& cell = found->second;
